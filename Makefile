@@ -94,7 +94,12 @@ build/asan/fmi_call_test: $(CTEST_SRC) $(CTEST_HDR) $(ASAN_SO)
 build/fmi_thread_test: $(CTEST_COMMON) tests/c/fmi_thread_test.c $(CTEST_HDR) $(SO)
 	$(CC) -std=c11 -O2 $(WARN) -DTHREAD_TEST_MAIN -I$(FMPY_C) $(CTEST_COMMON) tests/c/fmi_thread_test.c -o $@ -ldl -lm -lpthread
 
-test-c: build/asan/fmi_call_test build/fmi_thread_test
+# second directional derivatives (ltcar_fmi2GetSecondDirectionalDerivative) against differences of exact first ones
+build/asan/second_derivative_test: tests/c/second_derivative_test.c tests/c/importer.c tests/c/check.c $(CTEST_HDR) $(ASAN_SO)
+	$(CC) $(SANFLAGS) -I$(FMPY_C) tests/c/second_derivative_test.c tests/c/importer.c tests/c/check.c -o $@ -ldl -lm
+
+test-c: build/asan/fmi_call_test build/fmi_thread_test build/asan/second_derivative_test
+	$(ASAN_RUN) ./build/asan/second_derivative_test $(ASAN_SO) modelDescription.xml
 	./build/fmi_thread_test $(SO) modelDescription.xml 100000 8
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --save build/asan/xproc_state.bin
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --restore build/asan/xproc_state.bin

@@ -828,6 +828,166 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component instance, const fmi2ValueR
     return fmi2OK;
 }
 
+/* ===================================================================================================
+ * BEGIN second directional derivatives: ltcar_fmi2GetSecondDirectionalDerivative (an LT-CAR extension
+ * beside the FMI 2.0 functions, not part of the standard; docs/model.md, "Second derivatives").
+ * Self-contained: uses only the glue's helpers above (CHECK, fail, car_parameters, state_index,
+ * input_index, current_state_and_input, report_model_failure) and ltcar_evaluate_second_order.
+ * =================================================================================================== */
+
+/* Exported from the FMI 2.0 binary only: the FMI 3.0 adapter compiles this file with hidden visibility
+ * and without fmi2Functions.h, where FMI2_Export is not defined. */
+#ifndef FMI2_Export
+#define FMI2_Export
+#endif
+
+/* Which field of a second-order evaluation holds each computed variable; NULL if none */
+static const ad2 *evaluation2_field(const CarEvaluation2 *e, fmi2ValueReference vr)
+{
+    switch (vr) {
+#define X(ref, field) case ref: return &e->field;
+    COMPUTED_VARIABLES(X)
+#undef X
+    default: return NULL;
+    }
+}
+
+/* Second-order directional derivatives at an explicit point, with the instance's current parameters.
+ *
+ *   vKnown_ref[nKnown], vKnown[nKnown]   states and/or inputs and their values at the point (the other
+ *                                        states and inputs keep the instance's current values); each at
+ *                                        most once, finite and inside the variable's [min, max]
+ *   nSeeds = K (0..9)                    number of seed directions (parameters p_0..p_{K-1})
+ *   dvKnown[k * K + a]                   d known_k / d p_a
+ *   d2vKnown[k * P + pair(a, b)]         d2 known_k / d p_a d p_b, a <= b, P = K (K + 1) / 2, pairs in
+ *                                        the order (0,0), (0,1), ..., (0,K-1), (1,1), ...; NULL = zero
+ *   vUnknown_ref[nUnknown]               derivatives (der(x) ...), outputs, states or inputs
+ *   vUnknown[k], dvUnknown[k * K + a], d2vUnknown[k * P + pair(a, b)]
+ *                                        value, first and second derivatives of unknown k with respect
+ *                                        to p (exact, by second-order forward AD): with zero second
+ *                                        seeds, d2vUnknown is f''[s_a, s_b]; with second seeds it also
+ *                                        holds f' . s_ab, so calls compose through a chain of functions.
+ *
+ * The instance's states, inputs and values are not changed. Refusals, logged like those of
+ * fmi2GetDirectionalDerivative (fmi2Error, the instance enters its error state): wrong mode, NULL
+ * arrays, a known that is not a state or input (or given twice), a point value or seed that is not
+ * finite or out of range, nSeeds > 9, the model's own refusals (below v_min, singular extended mass
+ * matrix, non-finite), and a non-finite result. */
+FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
+    fmi2Component instance, const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real vKnown[],
+    size_t nSeeds, const fmi2Real dvKnown[], const fmi2Real d2vKnown[], const fmi2ValueReference vUnknown_ref[],
+    size_t nUnknown, fmi2Real vUnknown[], fmi2Real dvUnknown[], fmi2Real d2vUnknown[])
+{
+    Instance *c = (Instance *)instance;
+    const char *fn = "ltcar_fmi2GetSecondDirectionalDerivative";
+    char detail[300];
+    CHECK(c, fn, MODE_INITIALIZATION | INITIALIZED_MODES | MODE_TERMINATED, -1);
+    if (nSeeds > AD2_N) {
+        snprintf(detail, sizeof detail, "nSeeds = %zu: at most %d seed directions", nSeeds, AD2_N);
+        return fail(c, fn, detail);
+    }
+    const size_t K = nSeeds, P = nSeeds * (nSeeds + 1) / 2;
+    if (nKnown > 0) {
+        CHECK_NOT_NULL(c, fn, vKnown_ref);
+        CHECK_NOT_NULL(c, fn, vKnown);
+        if (K > 0) CHECK_NOT_NULL(c, fn, dvKnown);
+    }
+    if (nUnknown > 0) {
+        CHECK_NOT_NULL(c, fn, vUnknown_ref);
+        CHECK_NOT_NULL(c, fn, vUnknown);
+        if (K > 0) { CHECK_NOT_NULL(c, fn, dvUnknown); CHECK_NOT_NULL(c, fn, d2vUnknown); }
+    }
+    double y[LTCAR_NX], u[LTCAR_NU];
+    current_state_and_input(c, y, u);
+    ad2 state[LTCAR_NX], input[LTCAR_NU];
+    for (int i = 0; i < LTCAR_NX; i++) state[i] = ad2_const(y[i]);
+    for (int i = 0; i < LTCAR_NU; i++) input[i] = ad2_const(u[i]);
+    int given[LTCAR_NX + LTCAR_NU] = {0};
+    for (size_t k = 0; k < nKnown; k++) {
+        const fmi2ValueReference vr = vKnown_ref[k];
+        const int i = state_index(vr), j = input_index(vr);
+        if (i < 0 && j < 0) {
+            snprintf(detail, sizeof detail, "known value reference %u is not a continuous state or an input",
+                     (unsigned)vr);
+            return fail(c, fn, detail);
+        }
+        const int slot = i >= 0 ? i : LTCAR_NX + j;
+        const VariableInfo *info = &VARIABLE_INFO[vr];
+        if (given[slot]) {
+            snprintf(detail, sizeof detail, "known %s is given twice (vKnown_ref[%zu])", info->name, k);
+            return fail(c, fn, detail);
+        }
+        given[slot] = 1;
+        if (!isfinite(vKnown[k])) {
+            snprintf(detail, sizeof detail, "known %s = %g is not a finite number", info->name, vKnown[k]);
+            return fail(c, fn, detail);
+        }
+        if (vKnown[k] < info->min || vKnown[k] > info->max) {
+            snprintf(detail, sizeof detail, "known %s = %.17g is outside its range [%g, %g]", info->name, vKnown[k],
+                     info->min, info->max);
+            return fail(c, fn, detail);
+        }
+        ad2 *z = i >= 0 ? &state[i] : &input[j];
+        z->v = vKnown[k];
+        for (size_t a = 0; a < K; a++) {
+            const double s1 = dvKnown[k * K + a];
+            if (!isfinite(s1)) {
+                snprintf(detail, sizeof detail, "first-order seed dvKnown[%zu] (%s, direction %zu) is not finite",
+                         k * K + a, info->name, a);
+                return fail(c, fn, detail);
+            }
+            z->g[a] = s1;
+            for (size_t b = a; b < K && d2vKnown; b++) {
+                const double s2 = d2vKnown[k * P + AD2_PAIR(K, a, b)];
+                if (!isfinite(s2)) {
+                    snprintf(detail, sizeof detail, "second-order seed d2vKnown[%zu] (%s, directions %zu, %zu) "
+                             "is not finite", k * P + AD2_PAIR(K, a, b), info->name, a, b);
+                    return fail(c, fn, detail);
+                }
+                z->h[AD2_PAIR(AD2_N, a, b)] = s2;
+            }
+        }
+    }
+    CarParameters p;
+    CarEvaluation2 e;
+    car_parameters(c, &p);
+    if (ltcar_evaluate_second_order(&p, state, input, &e, c->message, sizeof c->message) != LTCAR_OK)
+        return report_model_failure(c, fn);
+    for (size_t k = 0; k < nUnknown; k++) {
+        const fmi2ValueReference vr = vUnknown_ref[k];
+        const int i = state_index(vr), j = input_index(vr);
+        const ad2 *r = evaluation2_field(&e, vr);
+        if (!r && i >= 0) r = &state[i];
+        if (!r && j >= 0) r = &input[j];
+        if (!r) {
+            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
+                     (unsigned)vr);
+            return fail(c, fn, detail);
+        }
+        int finite = isfinite(r->v);
+        vUnknown[k] = r->v;
+        for (size_t a = 0; a < K; a++) {
+            dvUnknown[k * K + a] = r->g[a];
+            finite = finite && isfinite(r->g[a]);
+            for (size_t b = a; b < K; b++) {
+                const double d2 = r->h[AD2_PAIR(AD2_N, a, b)];
+                d2vUnknown[k * P + AD2_PAIR(K, a, b)] = d2;
+                finite = finite && isfinite(d2);
+            }
+        }
+        if (!finite) {
+            snprintf(detail, sizeof detail, "the value or a derivative of %s is not finite (value %g): "
+                     "seeds too large or the point outside the model's numeric range", VARIABLE_INFO[vr].name, r->v);
+            return fail(c, fn, detail);
+        }
+    }
+    return fmi2OK;
+}
+
+/* ===================================================================================================
+ * END second directional derivatives
+ * =================================================================================================== */
+
 /* ------------------------------------------------------- Model Exchange */
 
 fmi2Status fmi2EnterEventMode(fmi2Component instance)

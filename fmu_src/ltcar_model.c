@@ -1,4 +1,4 @@
-/* LT-CAR model: parameter checks, and the two compiled copies of the
+/* LT-CAR model: parameter checks, and the three compiled copies of the
  * equations in ltcar_model_body.h (see docs/model.md).
  */
 #include <math.h>
@@ -69,4 +69,19 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define VAL(x) (x)
 #define EVALUATE ltcar_evaluate_values
 #define EVALUATION CarValues
+#include "ltcar_model_body.h"
+#undef SCALAR
+#undef S
+#undef FN
+#undef VAL
+#undef EVALUATE
+#undef EVALUATION
+
+/* Exact second derivatives: scalar = (value, gradient, Hessian) in AD2_N parameters */
+#define SCALAR ad2
+#define S(op) ad2_##op
+#define FN(name) name##_ad2
+#define VAL(x) ((x).v)
+#define EVALUATE ltcar_evaluate_second_order
+#define EVALUATION CarEvaluation2
 #include "ltcar_model_body.h"

@@ -11,6 +11,7 @@
 
 #include <stddef.h>
 #include "ad.h"
+#include "ad2.h"
 
 typedef enum {
     LTCAR_VARIANT_LT_CAR = 1,  /* Pacejka tires, normal loads from the extended mass matrix */
@@ -41,7 +42,7 @@ typedef struct {
 enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 /* state order: x, y, psi, v_x, v_y, psi_dot; input order: delta, kappa_front, kappa_rear */
 
-/* Results of one evaluation, for a scalar type T (ad or double) */
+/* Results of one evaluation, for a scalar type T (ad, double or ad2) */
 #define LTCAR_EVALUATION_FIELDS(T)                                                  \
     T der[LTCAR_NX];                                                                \
     T v, beta, a_x, a_y;                                                            \
@@ -55,6 +56,8 @@ enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 
 typedef struct { LTCAR_EVALUATION_FIELDS(ad) } CarEvaluation; /* values and tangents */
 typedef struct { LTCAR_EVALUATION_FIELDS(double) } CarValues; /* values only */
+typedef struct { LTCAR_EVALUATION_FIELDS(ad2) } CarEvaluation2; /* values, first and second derivatives */
+_Static_assert(AD2_N == LTCAR_NX + LTCAR_NU, "second-order numbers carry one parameter per state and input");
 
 typedef enum {
     LTCAR_OK = 0,
@@ -78,5 +81,12 @@ LtcarResult ltcar_evaluate(const CarParameters *p, const ad state[LTCAR_NX],
 LtcarResult ltcar_evaluate_values(const CarParameters *p, const double state[LTCAR_NX],
                                   const double input[LTCAR_NU], CarValues *out,
                                   char *msg, size_t msglen);
+
+/* The same model over second-order numbers (ad2.h): the gradients and packed
+ * Hessians of state and input with respect to up to AD2_N parameters give
+ * those of every result (exact to round-off). Same refusals and messages. */
+LtcarResult ltcar_evaluate_second_order(const CarParameters *p, const ad2 state[LTCAR_NX],
+                                        const ad2 input[LTCAR_NU], CarEvaluation2 *out,
+                                        char *msg, size_t msglen);
 
 #endif
