@@ -3,8 +3,10 @@
  * the model): the closed-loop projection (19), the one-step map of the
  * explicit RK4 discretization and its first derivatives (chain rule through
  * the stages with fmi2GetDirectionalDerivative), and the costate-weighted
- * second derivatives of that map (forward differences of exact first
- * derivatives).
+ * second derivatives of that map: exact when the FMU exports the LT-CAR
+ * extension ltcar_fmi2GetSecondDirectionalDerivative (second-order forward
+ * numbers carried through the four stages), otherwise differences of exact
+ * first derivatives.
  *
  * The discretization: x_{k+1} = F(x_k, u_k; h_k), one classical RK4 step
  * with the input held constant over [t_k, t_{k+1}).
@@ -22,6 +24,10 @@ typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *)
 typedef int (*get_derivatives_fn)(void *, double *, size_t);
 typedef int (*get_dir_der_fn)(void *, const unsigned int *, size_t, const unsigned int *, size_t,
                               const double *, double *);
+/* ltcar_fmi2GetSecondDirectionalDerivative (docs/model.md): component, knowns (vr, n, values), nSeeds,
+ * first- and second-order seeds, unknowns (vr, n), their values, first and second derivatives */
+typedef int (*get_second_dir_der_fn)(void *, const unsigned int *, size_t, const double *, size_t, const double *,
+                                     const double *, const unsigned int *, size_t, double *, double *, double *);
 
 #define PK_MAX 32
 #define PK_MAXZ (2 * PK_MAX)
@@ -37,7 +43,10 @@ typedef struct {
     const unsigned int *vr_der;   /* nx derivative value references */
     const unsigned int *vr_known; /* nx state then nu input value references */
     const double *zlo, *zhi;      /* nx + nu bounds (min/max of the variables, +-inf if none) */
+    get_second_dir_der_fn get_dd2; /* NULL unless the FMU exports ltcar_fmi2GetSecondDirectionalDerivative */
 } pk_ctx;
+
+#define PK_DD2_MAXZ 9 /* seed directions the second-derivative entry point takes at most */
 
 static int finite_all(const double *v, int n)
 {
@@ -145,7 +154,46 @@ int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const
     return 0;
 }
 
-/* Hk = sum_i Lam[k]_i d^2 F_i / dz^2 (nz x nz, symmetrized) by differences of the exact
+/* sum_i lam_i d^2 F_i / dz^2 of one RK4 step, exactly: the second-order numbers of z = (x, u)
+ * (gradient = identity, Hessian = 0) are carried through the stages,
+ *   y_s = x + c_s h k_{s-1},  k_s = f(y_s, u)  (value, gradient and Hessian of y_s from those of k_{s-1}),
+ * each stage one call of the FMU's second-order entry point, and F = x + h/6 (k_1 + 2 k_2 + 2 k_3 + k_4). */
+static int rk4_weighted_hessian_exact(const pk_ctx *c, const double *x, const double *u, double h,
+                                      const double *lam, double *Hk)
+{
+    enum { NP = PK_DD2_MAXZ * (PK_DD2_MAXZ + 1) / 2 };
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0}, weight[4] = {1.0, 2.0, 2.0, 1.0};
+    const int nx = c->nx, nu = c->nu, nz = nx + nu, np = nz * (nz + 1) / 2;
+    double zs[PK_DD2_MAXZ], g[PK_DD2_MAXZ * PK_DD2_MAXZ], hh[PK_DD2_MAXZ * NP];
+    double kv[PK_DD2_MAXZ], kg[PK_DD2_MAXZ * PK_DD2_MAXZ], kh[PK_DD2_MAXZ * NP], Fh[PK_DD2_MAXZ * NP];
+    memset(g, 0, sizeof(double) * nz * nz);
+    memset(hh, 0, sizeof(double) * nz * np);
+    memset(Fh, 0, sizeof(double) * nx * np);
+    for (int j = 0; j < nu; j++) { zs[nx + j] = u[j]; g[(nx + j) * nz + nx + j] = 1.0; }
+    for (int s = 0; s < 4; s++) {
+        const double ch = frac[s] * h;
+        for (int i = 0; i < nx; i++) {
+            zs[i] = x[i] + (s ? ch * kv[i] : 0.0);
+            for (int a = 0; a < nz; a++) g[i * nz + a] = (i == a ? 1.0 : 0.0) + (s ? ch * kg[i * nz + a] : 0.0);
+            for (int q = 0; q < np; q++) hh[i * np + q] = s ? ch * kh[i * np + q] : 0.0;
+        }
+        if (c->get_dd2(c->component, c->vr_known, (size_t)nz, zs, (size_t)nz, g, hh, c->vr_der, (size_t)nx, kv, kg,
+                       kh) > 1)
+            return -1;
+        for (int q = 0; q < nx * np; q++) Fh[q] += weight[s] * h / 6.0 * kh[q];
+    }
+    for (int a = 0, q = 0; a < nz; a++)
+        for (int b = a; b < nz; b++, q++) {
+            double v = 0.0;
+            for (int i = 0; i < nx; i++) v += lam[i] * Fh[i * np + q];
+            Hk[a * nz + b] = Hk[b * nz + a] = v;
+        }
+    return finite_all(Hk, nz * nz) ? 0 : -1;
+}
+
+/* Hk = sum_i Lam[k]_i d^2 F_i / dz^2 (nz x nz, symmetric). Exact (rk4_weighted_hessian_exact) when
+ * the FMU provides second derivatives (c->get_dd2) and nz <= PK_DD2_MAXZ; rel and central are then
+ * unused. Otherwise by differences of the exact
  * Fz^T Lam[k]; step eps_j = rel * max(1, |z_j|); central differences if central != 0,
  * otherwise forward differences (half the cost). Steps stay inside [zlo, zhi] (a variable's
  * min/max): a forward step that would cross the upper bound is taken backwards, a central pair
@@ -155,6 +203,12 @@ int pk_weighted_hessians(const pk_ctx *c, int n, const double *h, const double *
 {
     int nx = c->nx, nu = c->nu, nz = nx + nu;
     double z[PK_MAXZ], zp[PK_MAXZ], g0[PK_MAXZ], g0p[PK_MAXZ], g1[PK_MAXZ], Hk[PK_MAXZ * PK_MAXZ];
+    if (c->get_dd2 && nz <= PK_DD2_MAXZ) {
+        for (int k = 0; k < n; k++)
+            if (rk4_weighted_hessian_exact(c, X + k * nx, U + k * nu, h[k], Lam + k * nx, H + (size_t)k * nz * nz))
+                return 1 + k;
+        return 0;
+    }
     for (int k = 0; k < n; k++) {
         const double *lam = Lam + k * nx;
         memcpy(z, X + k * nx, sizeof(double) * nx);

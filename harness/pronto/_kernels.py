@@ -37,6 +37,7 @@ class PkCtx(ctypes.Structure):
         ("vr_known", ctypes.POINTER(ctypes.c_uint)),
         ("zlo", ctypes.POINTER(ctypes.c_double)),
         ("zhi", ctypes.POINTER(ctypes.c_double)),
+        ("get_second_dir_der", c_void_p),  # optional: exact second derivatives (None: finite differences)
     ]
 
 

@@ -170,7 +170,10 @@ class FmiModel(DiscreteModel):
         self._arr_known = (U * (self.nx + self.nu))(*(self._vr_x + self._vr_u))
         D = ctypes.c_double * (self.nx + self.nu)
         self._arr_lo, self._arr_hi = D(*self.bounds[0]), D(*self.bounds[1])
-        return PkCtx(component=self._m.component, set_states=addr("fmi2SetContinuousStates"),
+        # exact second derivatives where the FMU exports the LT-CAR extension (docs/model.md), else differences
+        dd2 = getattr(dll, "ltcar_fmi2GetSecondDirectionalDerivative", None)
+        return PkCtx(get_second_dir_der=ctypes.cast(dd2, ctypes.c_void_p).value if dd2 is not None else None,
+                     component=self._m.component, set_states=addr("fmi2SetContinuousStates"),
                      set_real=addr("fmi2SetReal"), get_derivatives=addr("fmi2GetDerivatives"),
                      get_dir_der=addr("fmi2GetDirectionalDerivative"), nx=self.nx, nu=self.nu,
                      vr_u=self._arr_u, vr_der=self._arr_der, vr_known=self._arr_known,

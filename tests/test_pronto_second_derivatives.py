@@ -1,0 +1,83 @@
+"""Exact costate-weighted second derivatives of the RK4 map (the FMU's ltcar_fmi2GetSecondDirectionalDerivative
+carried through the stages, harness/pronto/_fmi_kernels.c) against the kernel's fallback, central differences
+of exact first derivatives: equal to the differences' truncation error, which falls like the step squared."""
+from __future__ import annotations
+
+import contextlib
+
+import numpy as np
+import pytest
+
+from harness.fmu import DEFAULT_FMU, ModelEvaluationError
+from harness.presets import resolve_car
+
+needs_fmu = pytest.mark.skipif(not DEFAULT_FMU.is_file(), reason="build the FMU with `make fmu`")
+
+
+@contextlib.contextmanager
+def finite_differences(model):
+    """The kernel as for an FMU without the second-derivative entry point."""
+    saved = model._ctx.get_second_dir_der
+    model._ctx.get_second_dir_der = None
+    try:
+        yield
+    finally:
+        model._ctx.get_second_dir_der = saved
+
+
+def _grid(rng, n):
+    X = np.column_stack([rng.uniform(-50, 50, n), rng.uniform(-50, 50, n), rng.uniform(-3, 3, n),
+                         rng.uniform(10, 30, n), rng.uniform(-1, 1, n), rng.uniform(-0.5, 0.5, n)])
+    U = np.column_stack([rng.uniform(-0.1, 0.1, n), rng.uniform(-0.1, 0.1, n), rng.uniform(-0.1, 0.1, n)])
+    return np.full(n, 0.05), X, U, rng.normal(size=(n, 6))
+
+
+@needs_fmu
+@pytest.mark.parametrize("variant", [1, 2, 3])
+@pytest.mark.parametrize("loss", [1, 2])
+@pytest.mark.parametrize("inputs", [None, ("delta", "kappa_rear")])
+def test_exact_weighted_hessians_equal_differences_of_exact_first_derivatives(variant, loss, inputs):
+    from harness.pronto.fmi_model import FmiModel
+    params = {**resolve_car("sports").parameters, "variant": variant, "loss_function_form": loss}
+    m = FmiModel(parameters=params, inputs=inputs)
+    try:
+        assert m._ctx.get_second_dir_der, "the FMU exports ltcar_fmi2GetSecondDirectionalDerivative"
+        h, X, U, lam = _grid(np.random.default_rng(10 * variant + loss), 6)
+        U = U[:, : m.nu]
+        H = m.weighted_hessians(h, X, U, lam)
+        assert np.array_equal(H, np.swapaxes(H, 1, 2))
+        scale = np.abs(H).max()
+        assert scale > 1e-3      # the RK4 map is nonlinear here: the comparison is not vacuous
+        with finite_differences(m):
+            err = [np.abs(m.weighted_hessians(h, X, U, lam, rel, True) - H).max() / scale for rel in (1e-3, 1e-4)]
+            err_fwd = np.abs(m.weighted_hessians(h, X, U, lam) - H).max() / scale
+        # central differences: O(step^2), 10x smaller step -> ~100x smaller error
+        assert err[1] < 0.03 * err[0], err
+        assert err[1] < 1e-5, err
+        assert err_fwd < 1e-5, err_fwd   # the default forward differences (step 1e-7) agree too
+    finally:
+        m.close()
+
+
+@needs_fmu
+def test_exact_weighted_hessians_refuse_bad_points_with_the_fmu_message():
+    from harness.pronto.fmi_model import FmiModel
+    m = FmiModel(parameters=resolve_car("sports").parameters)
+    try:
+        h, X, U, lam = _grid(np.random.default_rng(3), 4)
+        slow = X.copy()
+        slow[2, 3] = 0.4                       # v_x below v_min at grid index 2
+        with pytest.raises(ModelEvaluationError, match=r"second derivatives at grid index 2: .*below minimum speed"):
+            m.weighted_hessians(h, slow, U, lam)
+        bad = X.copy()
+        bad[1, 4] = np.nan
+        with pytest.raises(ModelEvaluationError, match=r"grid index 1: .*v_y = nan is not a finite number"):
+            m.weighted_hessians(h, bad, U, lam)
+        out = U.copy()
+        out[3, 2] = -1.078
+        with pytest.raises(ModelEvaluationError, match=r"grid index 3: .*kappa_rear .* outside its range \[-1, 1\]"):
+            m.weighted_hessians(h, X, out, lam)
+        # the instance works again afterwards
+        assert np.isfinite(m.weighted_hessians(h, X, U, lam)).all()
+    finally:
+        m.close()
