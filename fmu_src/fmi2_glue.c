@@ -928,7 +928,7 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
             return fail(c, fn, detail);
         }
         ad2 *z = i >= 0 ? &state[i] : &input[j];
-        z->v = vKnown[k];
+        *z = ad2_variable(vKnown[k]);
         for (size_t a = 0; a < K; a++) {
             const double s1 = dvKnown[k * K + a];
             if (!isfinite(s1)) {
@@ -936,7 +936,7 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
                          k * K + a, info->name, a);
                 return fail(c, fn, detail);
             }
-            z->g[a] = s1;
+            ad2_seed_grad(z, (int)a, s1);
             for (size_t b = a; b < K && d2vKnown; b++) {
                 const double s2 = d2vKnown[k * P + AD2_PAIR(K, a, b)];
                 if (!isfinite(s2)) {
@@ -944,9 +944,10 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
                              "is not finite", k * P + AD2_PAIR(K, a, b), info->name, a, b);
                     return fail(c, fn, detail);
                 }
-                z->h[AD2_PAIR(AD2_N, a, b)] = s2;
+                ad2_seed_hess(z, (int)a, (int)b, s2);
             }
         }
+        ad2_set_range(z);
     }
     CarParameters p;
     CarEvaluation2 e;
@@ -964,20 +965,20 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
                      (unsigned)vr);
             return fail(c, fn, detail);
         }
-        int finite = isfinite(r->v);
-        vUnknown[k] = r->v;
+        vUnknown[k] = ad2_value(r);
+        int finite = isfinite(vUnknown[k]);
         for (size_t a = 0; a < K; a++) {
-            dvUnknown[k * K + a] = r->g[a];
-            finite = finite && isfinite(r->g[a]);
+            dvUnknown[k * K + a] = ad2_grad(r, (int)a);
+            finite = finite && isfinite(dvUnknown[k * K + a]);
             for (size_t b = a; b < K; b++) {
-                const double d2 = r->h[AD2_PAIR(AD2_N, a, b)];
+                const double d2 = ad2_hess(r, (int)a, (int)b);
                 d2vUnknown[k * P + AD2_PAIR(K, a, b)] = d2;
                 finite = finite && isfinite(d2);
             }
         }
         if (!finite) {
             snprintf(detail, sizeof detail, "the value or a derivative of %s is not finite (value %g): "
-                     "seeds too large or the point outside the model's numeric range", VARIABLE_INFO[vr].name, r->v);
+                     "seeds too large or the point outside the model's numeric range", VARIABLE_INFO[vr].name, vUnknown[k]);
             return fail(c, fn, detail);
         }
     }

@@ -81,7 +81,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define SCALAR ad2
 #define S(op) ad2_##op
 #define FN(name) name##_ad2
-#define VAL(x) ((x).v)
+#define VAL(x) ((x).s[AD2_V])
 #define EVALUATE ltcar_evaluate_second_order
 #define EVALUATION CarEvaluation2
 #include "ltcar_model_body.h"

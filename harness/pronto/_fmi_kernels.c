@@ -4,9 +4,9 @@
  * explicit RK4 discretization and its first derivatives (chain rule through
  * the stages with fmi2GetDirectionalDerivative), and the costate-weighted
  * second derivatives of that map: exact when the FMU exports the LT-CAR
- * extension ltcar_fmi2GetSecondDirectionalDerivative (second-order forward
- * numbers carried through the four stages), otherwise differences of exact
- * first derivatives.
+ * extension ltcar_fmi2GetSecondDirectionalDerivative (the model's first and
+ * second derivatives at the four stage points, chained through the stages),
+ * otherwise differences of exact first derivatives.
  *
  * The discretization: x_{k+1} = F(x_k, u_k; h_k), one classical RK4 step
  * with the input held constant over [t_k, t_{k+1}).
@@ -154,40 +154,77 @@ int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const
     return 0;
 }
 
-/* sum_i lam_i d^2 F_i / dz^2 of one RK4 step, exactly: the second-order numbers of z = (x, u)
- * (gradient = identity, Hessian = 0) are carried through the stages,
- *   y_s = x + c_s h k_{s-1},  k_s = f(y_s, u)  (value, gradient and Hessian of y_s from those of k_{s-1}),
- * each stage one call of the FMU's second-order entry point, and F = x + h/6 (k_1 + 2 k_2 + 2 k_3 + k_4). */
+/* sum_i lam_i d^2 F_i / dz^2 of one RK4 step, exactly. With the stages
+ *   y_s = x + c_s h k_{s-1},  k_s = f(y_s, u),  F = x + h/6 sum_s w_s k_s  (c = 0, 1/2, 1/2, 1; w = 1, 2, 2, 1),
+ * the second-order chain rule through the stages (linear combinations have no second derivatives) gives
+ *   H = sum_s Y_s^T (sum_i mu_s,i f_i''(y_s, u)) Y_s,
+ * with Y_s = d(y_s, u)/dz the stage tangents, forward: Y_1 = I, dk_s/dz = f'(y_s, u) Y_s,
+ * Y_{s+1} = I + c_{s+1} h dk_s/dz (state rows), and mu_s = dF.lam/dk_s the stage adjoints, backward:
+ *   mu_4 = w_4 h/6 lam,  mu_s = w_s h/6 lam + c_{s+1} h f_x(y_{s+1}, u)^T mu_{s+1}.
+ * f, f' and f'' (with respect to the FMU's states and the controlled inputs, unit seeds) come from one
+ * call of the FMU's second-order entry point per stage. */
 static int rk4_weighted_hessian_exact(const pk_ctx *c, const double *x, const double *u, double h,
                                       const double *lam, double *Hk)
 {
-    enum { NP = PK_DD2_MAXZ * (PK_DD2_MAXZ + 1) / 2 };
+    enum { MZ = PK_DD2_MAXZ, NP = MZ * (MZ + 1) / 2 };
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0}, weight[4] = {1.0, 2.0, 2.0, 1.0};
     const int nx = c->nx, nu = c->nu, nz = nx + nu, np = nz * (nz + 1) / 2;
-    double zs[PK_DD2_MAXZ], g[PK_DD2_MAXZ * PK_DD2_MAXZ], hh[PK_DD2_MAXZ * NP];
-    double kv[PK_DD2_MAXZ], kg[PK_DD2_MAXZ * PK_DD2_MAXZ], kh[PK_DD2_MAXZ * NP], Fh[PK_DD2_MAXZ * NP];
-    memset(g, 0, sizeof(double) * nz * nz);
-    memset(hh, 0, sizeof(double) * nz * np);
-    memset(Fh, 0, sizeof(double) * nx * np);
-    for (int j = 0; j < nu; j++) { zs[nx + j] = u[j]; g[(nx + j) * nz + nx + j] = 1.0; }
+    double zs[MZ], seed[MZ * MZ], kv[4][MZ], J[4][MZ * MZ], Hf[4][MZ * NP];
+    double Y[4][MZ * MZ], dk[MZ * MZ], mu[4][MZ], W[MZ * MZ], WY[MZ * MZ];
+    memset(seed, 0, sizeof(double) * nz * nz);
+    for (int a = 0; a < nz; a++) seed[a * nz + a] = 1.0;
+    for (int j = 0; j < nu; j++) zs[nx + j] = u[j];
+    /* stage values, and f, f', f'' there (J[s] is nx x nz, Hf[s] nx x np packed) */
     for (int s = 0; s < 4; s++) {
-        const double ch = frac[s] * h;
-        for (int i = 0; i < nx; i++) {
-            zs[i] = x[i] + (s ? ch * kv[i] : 0.0);
-            for (int a = 0; a < nz; a++) g[i * nz + a] = (i == a ? 1.0 : 0.0) + (s ? ch * kg[i * nz + a] : 0.0);
-            for (int q = 0; q < np; q++) hh[i * np + q] = s ? ch * kh[i * np + q] : 0.0;
-        }
-        if (c->get_dd2(c->component, c->vr_known, (size_t)nz, zs, (size_t)nz, g, hh, c->vr_der, (size_t)nx, kv, kg,
-                       kh) > 1)
+        for (int i = 0; i < nx; i++) zs[i] = x[i] + (s ? frac[s] * h * kv[s - 1][i] : 0.0);
+        if (c->get_dd2(c->component, c->vr_known, (size_t)nz, zs, (size_t)nz, seed, NULL, c->vr_der, (size_t)nx,
+                       kv[s], J[s], Hf[s]) > 1)
             return -1;
-        for (int q = 0; q < nx * np; q++) Fh[q] += weight[s] * h / 6.0 * kh[q];
     }
-    for (int a = 0, q = 0; a < nz; a++)
-        for (int b = a; b < nz; b++, q++) {
+    /* stage tangents Y[s] (nz x nz): state rows e_i + c_s h dk_{s-1}/dz, input rows e_{nx+j} */
+    for (int s = 0; s < 4; s++) {
+        for (int i = 0; i < nz; i++)
+            for (int a = 0; a < nz; a++)
+                Y[s][i * nz + a] = (i == a ? 1.0 : 0.0) + (s && i < nx ? frac[s] * h * dk[i * nz + a] : 0.0);
+        for (int i = 0; i < nx; i++)
+            for (int a = 0; a < nz; a++) {
+                double v = 0.0;
+                for (int q = 0; q < nz; q++) v += J[s][i * nz + q] * Y[s][q * nz + a];
+                dk[i * nz + a] = v;
+            }
+    }
+    /* stage adjoints */
+    for (int i = 0; i < nx; i++) mu[3][i] = weight[3] * h / 6.0 * lam[i];
+    for (int s = 2; s >= 0; s--)
+        for (int i = 0; i < nx; i++) {
             double v = 0.0;
-            for (int i = 0; i < nx; i++) v += lam[i] * Fh[i * np + q];
-            Hk[a * nz + b] = Hk[b * nz + a] = v;
+            for (int q = 0; q < nx; q++) v += J[s + 1][q * nz + i] * mu[s + 1][q];
+            mu[s][i] = weight[s] * h / 6.0 * lam[i] + frac[s + 1] * h * v;
         }
+    /* H = sum_s Y_s^T W_s Y_s, W_s = sum_i mu_s,i f_i''(stage s) */
+    memset(Hk, 0, sizeof(double) * nz * nz);
+    for (int s = 0; s < 4; s++) {
+        for (int a = 0, q = 0; a < nz; a++)
+            for (int b = a; b < nz; b++, q++) {
+                double v = 0.0;
+                for (int i = 0; i < nx; i++) v += mu[s][i] * Hf[s][i * np + q];
+                W[a * nz + b] = W[b * nz + a] = v;
+            }
+        for (int a = 0; a < nz; a++) /* WY = W Y_s */
+            for (int b = 0; b < nz; b++) {
+                double v = 0.0;
+                for (int q = 0; q < nz; q++) v += W[a * nz + q] * Y[s][q * nz + b];
+                WY[a * nz + b] = v;
+            }
+        for (int a = 0; a < nz; a++)
+            for (int b = a; b < nz; b++) {
+                double v = 0.0;
+                for (int q = 0; q < nz; q++) v += Y[s][q * nz + a] * WY[q * nz + b];
+                Hk[a * nz + b] += v;
+            }
+    }
+    for (int a = 0; a < nz; a++)
+        for (int b = 0; b < a; b++) Hk[a * nz + b] = Hk[b * nz + a];
     return finite_all(Hk, nz * nz) ? 0 : -1;
 }
 

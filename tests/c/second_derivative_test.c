@@ -81,7 +81,7 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
     if (!check(c != NULL, "variant %d, loss form %d: instance initialized", variant, loss)) return;
     Rng r = {0x5eed0000u + 10u * (unsigned)variant + (unsigned)loss};
     static const double steps[3] = {1e-2, 1e-3, 1e-4};
-    double worst_val = 0, worst_first = 0, worst_comp = 0, worst_ratio = 0, worst_final = 0;
+    double worst_val = 0, worst_first = 0, worst_comp = 0, worst_ratio = 0, worst_final = 0, worst_unit = 0;
     int failures = 0;
     for (int q = 0; q < n_points; q++) {
         double z[NZ], s[NZ * K], S2[NZ * P], f[NX], df[NX * K], d2f[NX * P];
@@ -149,11 +149,30 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
         }
         worst_comp = fmax(worst_comp, e_comp);
         if (e_comp > 1e-12) { failures++; note("point %d: composition error %.2e", q, e_comp); }
+        /* unit seeds (the sparse path: most quantities depend on few variables) give the full Hessian,
+         * which contracted with the seeds is the result along them */
+        double I9[NZ * NZ] = {0}, fI[NX], dfI[NX * NZ], HI[NX * NZ * (NZ + 1) / 2], e_unit = 0;
+        for (int i = 0; i < NZ; i++) I9[i * NZ + i] = 1.0;
+        if (t->second(c, t->known, NZ, z, NZ, I9, NULL, t->der, NX, fI, dfI, HI) != fmi2OK) { failures++; continue; }
+        for (int o = 0; o < NX; o++)
+            for (int a = 0; a < K; a++)
+                for (int b = a; b < K; b++) {
+                    double v = 0;
+                    for (int i = 0; i < NZ; i++)
+                        for (int j = 0; j < NZ; j++) {
+                            int ij = i <= j ? PAIR(NZ, i, j) : PAIR(NZ, j, i);
+                            v += HI[o * NZ * (NZ + 1) / 2 + ij] * s[i * K + a] * s[j * K + b];
+                        }
+                    e_unit = fmax(e_unit, fabs(v - d2f[o * P + PAIR(K, a, b)]) / d2scale);
+                }
+        worst_unit = fmax(worst_unit, e_unit);
+        if (e_unit > 1e-12) { failures++; note("point %d: unit-seed Hessian contracted differs by %.2e", q, e_unit); }
     }
     check(failures == 0, "variant %d, loss form %d, %d random points x %d seed directions: value = GetDerivatives "
           "(%.1e), first = GetDirectionalDerivative (%.1e), second vs central differences of exact first: error "
-          "ratio h=1e-3/h=1e-2 <= %.4f (O(h^2): 0.01), best error %.1e; second-order seeds compose (%.1e)",
-          variant, loss, n_points, K, worst_val, worst_first, worst_ratio, worst_final, worst_comp);
+          "ratio h=1e-3/h=1e-2 <= %.4f (O(h^2): 0.01), best error %.1e; second-order seeds compose (%.1e); unit "
+          "seeds give the same Hessian (%.1e)", variant, loss, n_points, K, worst_val, worst_first, worst_ratio,
+          worst_final, worst_comp, worst_unit);
     t->fmu.FreeInstance(c);
 }
 
