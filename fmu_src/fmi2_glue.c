@@ -832,7 +832,8 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component instance, const fmi2ValueR
  * BEGIN second directional derivatives: ltcar_fmi2GetSecondDirectionalDerivative (an LT-CAR extension
  * beside the FMI 2.0 functions, not part of the standard; docs/model.md, "Second derivatives").
  * Self-contained: uses only the glue's helpers above (CHECK, fail, car_parameters, state_index,
- * input_index, current_state_and_input, report_model_failure) and ltcar_evaluate_second_order.
+ * input_index, current_state_and_input, report_model_failure, COMPUTED_VARIABLES) and
+ * ltcar_evaluate_second_order(_windowed).
  * =================================================================================================== */
 
 /* Exported from the FMI 2.0 binary only: the FMI 3.0 adapter compiles this file with hidden visibility
@@ -841,7 +842,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component instance, const fmi2ValueR
 #define FMI2_Export
 #endif
 
-/* Which field of a second-order evaluation holds each computed variable; NULL if none */
+/* Which field of a second-order evaluation (of either kind) holds each computed variable; NULL if none */
 static const ad2 *evaluation2_field(const CarEvaluation2 *e, fmi2ValueReference vr)
 {
     switch (vr) {
@@ -849,6 +850,24 @@ static const ad2 *evaluation2_field(const CarEvaluation2 *e, fmi2ValueReference 
     COMPUTED_VARIABLES(X)
 #undef X
     default: return NULL;
+    }
+}
+static const ad2w *evaluation2w_field(const CarEvaluation2w *e, fmi2ValueReference vr)
+{
+    switch (vr) {
+#define X(ref, field) case ref: return &e->field;
+    COMPUTED_VARIABLES(X)
+#undef X
+    default: return NULL;
+    }
+}
+static int is_computed(fmi2ValueReference vr)
+{
+    switch (vr) {
+#define X(ref, field) case ref: return 1;
+    COMPUTED_VARIABLES(X)
+#undef X
+    default: return 0;
     }
 }
 
@@ -897,12 +916,22 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
         CHECK_NOT_NULL(c, fn, vUnknown);
         if (K > 0) { CHECK_NOT_NULL(c, fn, dvUnknown); CHECK_NOT_NULL(c, fn, d2vUnknown); }
     }
+    for (size_t k = 0; k < nUnknown; k++) {
+        const fmi2ValueReference vr = vUnknown_ref[k];
+        if (!is_computed(vr) && state_index(vr) < 0 && input_index(vr) < 0) {
+            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
+                     (unsigned)vr);
+            return fail(c, fn, detail);
+        }
+    }
     double y[LTCAR_NX], u[LTCAR_NU];
     current_state_and_input(c, y, u);
+    /* the point as numbers of both kinds: windowed (fast) and full (any seeds) */
     ad2 state[LTCAR_NX], input[LTCAR_NU];
-    for (int i = 0; i < LTCAR_NX; i++) state[i] = ad2_const(y[i]);
-    for (int i = 0; i < LTCAR_NU; i++) input[i] = ad2_const(u[i]);
-    int given[LTCAR_NX + LTCAR_NU] = {0};
+    ad2w state_w[LTCAR_NX], input_w[LTCAR_NU];
+    for (int i = 0; i < LTCAR_NX; i++) { state[i] = ad2_const(y[i]); state_w[i] = ad2w_const(y[i]); }
+    for (int i = 0; i < LTCAR_NU; i++) { input[i] = ad2_const(u[i]); input_w[i] = ad2w_const(u[i]); }
+    int given[LTCAR_NX + LTCAR_NU] = {0}, fits = 1;
     for (size_t k = 0; k < nKnown; k++) {
         const fmi2ValueReference vr = vKnown_ref[k];
         const int i = state_index(vr), j = input_index(vr);
@@ -927,51 +956,56 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
                      info->min, info->max);
             return fail(c, fn, detail);
         }
-        ad2 *z = i >= 0 ? &state[i] : &input[j];
-        *z = ad2_variable(vKnown[k]);
+        double g[AD2_N], h[AD2_N * (AD2_N + 1) / 2];
         for (size_t a = 0; a < K; a++) {
-            const double s1 = dvKnown[k * K + a];
-            if (!isfinite(s1)) {
+            g[a] = dvKnown[k * K + a];
+            if (!isfinite(g[a])) {
                 snprintf(detail, sizeof detail, "first-order seed dvKnown[%zu] (%s, direction %zu) is not finite",
                          k * K + a, info->name, a);
                 return fail(c, fn, detail);
             }
-            ad2_seed_grad(z, (int)a, s1);
-            for (size_t b = a; b < K && d2vKnown; b++) {
-                const double s2 = d2vKnown[k * P + AD2_PAIR(K, a, b)];
-                if (!isfinite(s2)) {
-                    snprintf(detail, sizeof detail, "second-order seed d2vKnown[%zu] (%s, directions %zu, %zu) "
-                             "is not finite", k * P + AD2_PAIR(K, a, b), info->name, a, b);
-                    return fail(c, fn, detail);
-                }
-                ad2_seed_hess(z, (int)a, (int)b, s2);
+        }
+        for (size_t q = 0; q < P; q++) {
+            h[q] = d2vKnown ? d2vKnown[k * P + q] : 0.0;
+            if (!isfinite(h[q])) {
+                snprintf(detail, sizeof detail, "second-order seed d2vKnown[%zu] (%s) is not finite", k * P + q,
+                         info->name);
+                return fail(c, fn, detail);
             }
         }
-        ad2_set_range(z);
+        ad2_seeded(vKnown[k], (int)K, g, h, i >= 0 ? &state[i] : &input[j]);
+        if (ad2w_seeded(vKnown[k], (int)K, g, h, i >= 0 ? &state_w[i] : &input_w[j])) fits = 0;
     }
     CarParameters p;
+    CarEvaluation2w ew;
     CarEvaluation2 e;
     car_parameters(c, &p);
-    if (ltcar_evaluate_second_order(&p, state, input, &e, c->message, sizeof c->message) != LTCAR_OK)
+    /* the windowed numbers where every result fits their window (unit seeds, the usual case), else the full ones */
+    int full = !fits;
+    if (fits) {
+        if (ltcar_evaluate_second_order_windowed(&p, state_w, input_w, &ew, c->message, sizeof c->message) != LTCAR_OK)
+            return report_model_failure(c, fn);
+        for (size_t k = 0; k < nUnknown && !full; k++) {
+            const ad2w *rw = evaluation2w_field(&ew, vUnknown_ref[k]);
+            if (rw && ad2w_overflowed(rw)) full = 1;
+        }
+    }
+    if (full && ltcar_evaluate_second_order(&p, state, input, &e, c->message, sizeof c->message) != LTCAR_OK)
         return report_model_failure(c, fn);
     for (size_t k = 0; k < nUnknown; k++) {
         const fmi2ValueReference vr = vUnknown_ref[k];
         const int i = state_index(vr), j = input_index(vr);
-        const ad2 *r = evaluation2_field(&e, vr);
-        if (!r && i >= 0) r = &state[i];
-        if (!r && j >= 0) r = &input[j];
-        if (!r) {
-            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
-                     (unsigned)vr);
-            return fail(c, fn, detail);
-        }
-        vUnknown[k] = ad2_value(r);
+        const ad2 *r = NULL;
+        const ad2w *rw = NULL;
+        if (full) r = evaluation2_field(&e, vr) ? evaluation2_field(&e, vr) : i >= 0 ? &state[i] : &input[j];
+        else rw = evaluation2w_field(&ew, vr) ? evaluation2w_field(&ew, vr) : i >= 0 ? &state_w[i] : &input_w[j];
+        vUnknown[k] = r ? ad2_value(r) : ad2w_value(rw);
         int finite = isfinite(vUnknown[k]);
         for (size_t a = 0; a < K; a++) {
-            dvUnknown[k * K + a] = ad2_grad(r, (int)a);
+            dvUnknown[k * K + a] = r ? ad2_grad(r, (int)a) : ad2w_grad(rw, (int)a);
             finite = finite && isfinite(dvUnknown[k * K + a]);
             for (size_t b = a; b < K; b++) {
-                const double d2 = ad2_hess(r, (int)a, (int)b);
+                const double d2 = r ? ad2_hess(r, (int)a, (int)b) : ad2w_hess(rw, (int)a, (int)b);
                 d2vUnknown[k * P + AD2_PAIR(K, a, b)] = d2;
                 finite = finite && isfinite(d2);
             }

@@ -1,4 +1,4 @@
-/* LT-CAR model: parameter checks, and the three compiled copies of the
+/* LT-CAR model: parameter checks, and the four compiled copies of the
  * equations in ltcar_model_body.h (see docs/model.md).
  */
 #include <math.h>
@@ -77,11 +77,26 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef EVALUATE
 #undef EVALUATION
 
-/* Exact second derivatives: scalar = (value, gradient, Hessian) in AD2_N parameters */
+/* Exact second derivatives: scalar = (value, gradient, Hessian) in up to AD2_N parameters */
 #define SCALAR ad2
 #define S(op) ad2_##op
 #define FN(name) name##_ad2
 #define VAL(x) ((x).s[AD2_V])
 #define EVALUATE ltcar_evaluate_second_order
 #define EVALUATION CarEvaluation2
+#include "ltcar_model_body.h"
+#undef SCALAR
+#undef S
+#undef FN
+#undef VAL
+#undef EVALUATE
+#undef EVALUATION
+
+/* The same over windowed second-order numbers (smaller, faster; results marked where they do not fit) */
+#define SCALAR ad2w
+#define S(op) ad2w_##op
+#define FN(name) name##_ad2w
+#define VAL(x) ((x).s[AD2_V])
+#define EVALUATE ltcar_evaluate_second_order_windowed
+#define EVALUATION CarEvaluation2w
 #include "ltcar_model_body.h"

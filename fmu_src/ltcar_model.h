@@ -42,7 +42,7 @@ typedef struct {
 enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 /* state order: x, y, psi, v_x, v_y, psi_dot; input order: delta, kappa_front, kappa_rear */
 
-/* Results of one evaluation, for a scalar type T (ad, double or ad2) */
+/* Results of one evaluation, for a scalar type T (ad, double, ad2 or ad2w) */
 #define LTCAR_EVALUATION_FIELDS(T)                                                  \
     T der[LTCAR_NX];                                                                \
     T v, beta, a_x, a_y;                                                            \
@@ -57,6 +57,7 @@ enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 typedef struct { LTCAR_EVALUATION_FIELDS(ad) } CarEvaluation; /* values and tangents */
 typedef struct { LTCAR_EVALUATION_FIELDS(double) } CarValues; /* values only */
 typedef struct { LTCAR_EVALUATION_FIELDS(ad2) } CarEvaluation2; /* values, first and second derivatives */
+typedef struct { LTCAR_EVALUATION_FIELDS(ad2w) } CarEvaluation2w; /* the same, windowed numbers (ad2.h) */
 _Static_assert(AD2_N == LTCAR_NX + LTCAR_NU, "second-order numbers carry one parameter per state and input");
 
 typedef enum {
@@ -88,5 +89,11 @@ LtcarResult ltcar_evaluate_values(const CarParameters *p, const double state[LTC
 LtcarResult ltcar_evaluate_second_order(const CarParameters *p, const ad2 state[LTCAR_NX],
                                         const ad2 input[LTCAR_NU], CarEvaluation2 *out,
                                         char *msg, size_t msglen);
+
+/* The same over windowed numbers (ad2.h): identical values and refusals; a result whose derivatives
+ * do not fit the window is marked (ad2w_overflowed) and must be taken from ltcar_evaluate_second_order. */
+LtcarResult ltcar_evaluate_second_order_windowed(const CarParameters *p, const ad2w state[LTCAR_NX],
+                                                 const ad2w input[LTCAR_NU], CarEvaluation2w *out,
+                                                 char *msg, size_t msglen);
 
 #endif

@@ -165,13 +165,29 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
                         }
                     e_unit = fmax(e_unit, fabs(v - d2f[o * P + PAIR(K, a, b)]) / d2scale);
                 }
+        /* nine dense seed directions: every quantity depends on all nine, more than the fast windowed
+         * numbers hold, so the FMU evaluates with the full ones; the same Hessian */
+        double S9[NZ * NZ], f9[NX], df9[NX * NZ], H9[NX * NZ * (NZ + 1) / 2];
+        for (int k = 0; k < NZ * NZ; k++) S9[k] = rng_range(&r2, -1.0, 1.0);
+        if (t->second(c, t->known, NZ, z, NZ, S9, NULL, t->der, NX, f9, df9, H9) != fmi2OK) { failures++; continue; }
+        for (int o = 0; o < NX; o++)
+            for (int a = 0; a < NZ; a++)
+                for (int b = a; b < NZ; b++) {
+                    double v = 0, h9 = H9[o * NZ * (NZ + 1) / 2 + PAIR(NZ, a, b)];
+                    for (int i = 0; i < NZ; i++)
+                        for (int j = 0; j < NZ; j++) {
+                            int ij = i <= j ? PAIR(NZ, i, j) : PAIR(NZ, j, i);
+                            v += HI[o * NZ * (NZ + 1) / 2 + ij] * S9[i * NZ + a] * S9[j * NZ + b];
+                        }
+                    e_unit = fmax(e_unit, fabs(v - h9) / fmax(1.0, fabs(v)));
+                }
         worst_unit = fmax(worst_unit, e_unit);
         if (e_unit > 1e-12) { failures++; note("point %d: unit-seed Hessian contracted differs by %.2e", q, e_unit); }
     }
     check(failures == 0, "variant %d, loss form %d, %d random points x %d seed directions: value = GetDerivatives "
           "(%.1e), first = GetDirectionalDerivative (%.1e), second vs central differences of exact first: error "
           "ratio h=1e-3/h=1e-2 <= %.4f (O(h^2): 0.01), best error %.1e; second-order seeds compose (%.1e); unit "
-          "seeds give the same Hessian (%.1e)", variant, loss, n_points, K, worst_val, worst_first, worst_ratio,
+          "seeds and nine dense seeds give the same Hessian (%.1e)", variant, loss, n_points, K, worst_val, worst_first, worst_ratio,
           worst_final, worst_comp, worst_unit);
     t->fmu.FreeInstance(c);
 }

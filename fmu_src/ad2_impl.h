@@ -1,0 +1,244 @@
+/* One kind of second-order forward numbers (see ad2.h, which includes this file once per kind):
+ *   AD2_T        the type's name
+ *   AD2_F(name)  its functions' names
+ *   AD2_W        how many parameters a number may depend on (its window)
+ * A number stores its value, its range [lo, hi) of parameters (hi - lo <= AD2_W) and the derivatives
+ * inside the range, relative to lo: s[AD2_G + i - lo] = dv/dp_i, s[AD2_HOFF + pair(i - lo, j - lo)] =
+ * d2v/dp_i dp_j (pairs of the window's packed triangle). The derivatives outside the range are zero
+ * and not stored. A result whose range would exceed the window is marked as overflowed (lo = hi = -1):
+ * its value is right, its derivatives are unknown (ad2.h: the caller then uses the wider kind). */
+
+#define AD2_WH (AD2_W * (AD2_W + 1) / 2)
+#define AD2_HOFF (AD2_G + AD2_W)                /* where the second derivatives start */
+#define AD2_SZ (AD2_G + AD2_W + AD2_WH)
+#define AD2_ROW(w, q) (AD2_HOFF + AD2_PAIR((w), (q), (q)) - (q)) /* s[AD2_ROW(w, q) + c] is (q, c) */
+
+typedef struct {
+    double s[AD2_SZ];
+} AD2_T;
+
+static inline double AD2_F(value)(const AD2_T *a) { return a->s[AD2_V]; }
+static inline int AD2_F(overflowed)(const AD2_T *a) { return a->s[AD2_LO] < 0.0; }
+
+/* d a / d p_i and d2 a / d p_i d p_j (either order); NaN if overflowed */
+static inline double AD2_F(grad)(const AD2_T *a, int i)
+{
+    const int lo = (int)a->s[AD2_LO], hi = (int)a->s[AD2_HI];
+    if (lo < 0) return NAN;
+    return (i >= lo && i < hi) ? a->s[AD2_G + i - lo] : 0.0;
+}
+static inline double AD2_F(hess)(const AD2_T *a, int i, int j)
+{
+    const int lo = (int)a->s[AD2_LO], hi = (int)a->s[AD2_HI];
+    if (j < i) { int t = i; i = j; j = t; }
+    if (lo < 0) return NAN;
+    return (i >= lo && j < hi) ? a->s[AD2_ROW(AD2_W, i - lo) + j - lo] : 0.0;
+}
+
+static inline AD2_T AD2_F(const)(double v)
+{
+    AD2_T r;
+    r.s[AD2_V] = v;
+    r.s[AD2_LO] = r.s[AD2_HI] = 0.0;
+    return r;
+}
+
+/* the number of value v with first derivatives g[0..n) and second derivatives h (packed n x n
+ * triangle, or NULL for zero) with respect to p_0..p_{n-1}, n <= AD2_N; 0 if its range fits the
+ * window, else -1 */
+static inline int AD2_F(seeded)(double v, int n, const double *g, const double *h, AD2_T *r)
+{
+    int lo = n, hi = 0;
+    for (int i = 0; i < n; i++) {
+        int nz = g[i] != 0.0;
+        for (int j = i; j < n && h; j++)
+            if (h[AD2_PAIR(n, i, j)] != 0.0) {
+                nz = 1;
+                if (j + 1 > hi) hi = j + 1;
+            }
+        if (nz) {
+            if (i < lo) lo = i;
+            if (i + 1 > hi) hi = i + 1;
+        }
+    }
+    if (lo >= hi) lo = hi = 0;
+    r->s[AD2_V] = v;
+    r->s[AD2_LO] = lo;
+    r->s[AD2_HI] = hi;
+    if (hi - lo > AD2_W) return -1;
+    for (int i = lo; i < hi; i++) {
+        r->s[AD2_G + i - lo] = g[i];
+        for (int j = i; j < hi; j++) r->s[AD2_ROW(AD2_W, i - lo) + j - lo] = h ? h[AD2_PAIR(n, i, j)] : 0.0;
+    }
+    return 0;
+}
+
+/* r = phi(a) given phi(a.v), phi'(a.v), phi''(a.v):  r' = phi' a',  r'' = phi' a'' + phi'' a' a'^T */
+static inline void AD2_F(unary_to)(AD2_T *r, const double *a, double f, double f1, double f2)
+{
+    const int lo = (int)a[AD2_LO], hi = (int)a[AD2_HI]; /* overflowed: -1, -1, stays so */
+    r->s[AD2_V] = f;
+    r->s[AD2_LO] = a[AD2_LO];
+    r->s[AD2_HI] = a[AD2_HI];
+    for (int i = 0; i < hi - lo; i++) {
+        const int q0 = AD2_ROW(AD2_W, i);
+        const double ci = f2 * a[AD2_G + i];
+        for (int j = i; j < hi - lo; j++) r->s[q0 + j] = f1 * a[q0 + j] + ci * a[AD2_G + j];
+        r->s[AD2_G + i] = f1 * a[AD2_G + i];
+    }
+}
+
+/* r = phi(a, b) given phi, its first (fa, fb) and second (faa, fab, fbb) partial derivatives:
+ * r' = fa a' + fb b',  r'' = fa a'' + fb b'' + faa a' a'^T + fab (a' b'^T + b' a'^T) + fbb b' b'^T */
+static inline void AD2_F(binary_to)(AD2_T *r, const double *a, const double *b, double f, double fa, double fb,
+                                    double faa, double fab, double fbb)
+{
+    int la = (int)a[AD2_LO], ha = (int)a[AD2_HI], lb = (int)b[AD2_LO], hb = (int)b[AD2_HI];
+    /* an operand whose derivatives have zero coefficients does not enter (e.g. 0 * b, 0 / b): results
+     * that are constants stay constants, and ranges stay small (the zeros of the mass matrix) */
+    const int a_some = la != ha || la < 0, b_some = lb != hb || lb < 0; /* derivatives, or overflowed */
+    const int a_enters = a_some && (fa != 0.0 || faa != 0.0 || (fab != 0.0 && b_some));
+    const int b_enters = b_some && (fb != 0.0 || fbb != 0.0 || (fab != 0.0 && a_some));
+    r->s[AD2_V] = f;
+    if ((a_enters && la < 0) || (b_enters && lb < 0)) {
+        r->s[AD2_LO] = r->s[AD2_HI] = -1.0;
+        return;
+    }
+    if (!a_enters) la = ha = 0;
+    if (!b_enters) lb = hb = 0;
+    int lo, hi;
+    if (la == ha) { lo = lb; hi = hb; }
+    else if (lb == hb) { lo = la; hi = ha; }
+    else { lo = la < lb ? la : lb; hi = ha > hb ? ha : hb; }
+    if (hi - lo > AD2_W) {
+        r->s[AD2_LO] = r->s[AD2_HI] = -1.0;
+        return;
+    }
+    r->s[AD2_LO] = lo;
+    r->s[AD2_HI] = hi;
+    const int n = hi - lo, oa = la - lo, ob = lb - lo; /* the operands' ranges start at oa, ob in r's */
+    double ga[AD2_W], gb[AD2_W];
+    for (int i = 0; i < n; i++) {
+        ga[i] = (i >= oa && i < oa + ha - la) ? a[AD2_G + i - oa] : 0.0;
+        gb[i] = (i >= ob && i < ob + hb - lb) ? b[AD2_G + i - ob] : 0.0;
+    }
+    for (int i = 0; i < n; i++) {
+        const int q0 = AD2_ROW(AD2_W, i);
+        const double ca = faa * ga[i] + fab * gb[i], cb = fab * ga[i] + fbb * gb[i];
+        for (int j = i; j < n; j++) r->s[q0 + j] = ca * ga[j] + cb * gb[j];
+        if (i >= oa && i < oa + ha - la) { /* + fa a'' over a's range */
+            const double *ar = a + AD2_ROW(AD2_W, i - oa) - oa;
+            for (int j = i; j < oa + ha - la; j++) r->s[q0 + j] += fa * ar[j];
+        }
+        if (i >= ob && i < ob + hb - lb) {
+            const double *br = b + AD2_ROW(AD2_W, i - ob) - ob;
+            for (int j = i; j < ob + hb - lb; j++) r->s[q0 + j] += fb * br[j];
+        }
+        r->s[AD2_G + i] = fa * ga[i] + fb * gb[i];
+    }
+}
+
+static inline AD2_T AD2_F(unary_p)(const double *a, double f, double f1, double f2)
+{
+    AD2_T r;
+    AD2_F(unary_to)(&r, a, f, f1, f2);
+    return r;
+}
+static inline AD2_T AD2_F(binary_p)(const double *a, const double *b, double f, double fa, double fb, double faa,
+                                    double fab, double fbb)
+{
+    AD2_T r;
+    AD2_F(binary_to)(&r, a, b, f, fa, fb, faa, fab, fbb);
+    return r;
+}
+
+/* ------------------------------------------------------------ the operations of the model */
+
+static inline AD2_T AD2_F(add_p)(const double *a, const double *b)
+{
+    return AD2_F(binary_p)(a, b, a[AD2_V] + b[AD2_V], 1.0, 1.0, 0.0, 0.0, 0.0);
+}
+static inline AD2_T AD2_F(sub_p)(const double *a, const double *b)
+{
+    return AD2_F(binary_p)(a, b, a[AD2_V] - b[AD2_V], 1.0, -1.0, 0.0, 0.0, 0.0);
+}
+static inline AD2_T AD2_F(scale_p)(double c, const double *a) { return AD2_F(unary_p)(a, c * a[AD2_V], c, 0.0); }
+static inline AD2_T AD2_F(neg_p)(const double *a) { return AD2_F(unary_p)(a, -a[AD2_V], -1.0, 0.0); }
+static inline AD2_T AD2_F(addc_p)(const double *a, double c)
+{
+    AD2_T r;
+    const int n = (int)a[AD2_HI] - (int)a[AD2_LO];
+    memcpy(r.s, a, sizeof(double) * (n > 0 ? AD2_SZ : AD2_G));
+    r.s[AD2_V] += c;
+    return r;
+}
+/* (a b)'' = a'' b + a b'' + a' b'^T + b' a'^T */
+static inline AD2_T AD2_F(mul_p)(const double *a, const double *b)
+{
+    return AD2_F(binary_p)(a, b, a[AD2_V] * b[AD2_V], b[AD2_V], a[AD2_V], 0.0, 1.0, 0.0);
+}
+/* r = a / b: dr/da = 1/b, dr/db = -r/b, d2r/da db = -1/b^2, d2r/db2 = 2 r/b^2 */
+static inline AD2_T AD2_F(div_p)(const double *a, const double *b)
+{
+    const double ib = 1.0 / b[AD2_V], r = a[AD2_V] / b[AD2_V];
+    return AD2_F(binary_p)(a, b, r, ib, -r * ib, 0.0, -ib * ib, 2.0 * r * ib * ib);
+}
+static inline AD2_T AD2_F(sq_p)(const double *a)
+{
+    return AD2_F(unary_p)(a, a[AD2_V] * a[AD2_V], 2.0 * a[AD2_V], 2.0);
+}
+/* like ad_sqrt: zero derivatives at a zero argument (where the model never evaluates it) */
+static inline AD2_T AD2_F(sqrt_p)(const double *a)
+{
+    const double s = sqrt(a[AD2_V]);
+    if (!(s > 0.0)) return AD2_F(const)(s);
+    return AD2_F(unary_p)(a, s, 0.5 / s, -0.25 / (s * a[AD2_V]));
+}
+static inline AD2_T AD2_F(sin_p)(const double *a)
+{
+    const double s = sin(a[AD2_V]), c = cos(a[AD2_V]);
+    return AD2_F(unary_p)(a, s, c, -s);
+}
+static inline AD2_T AD2_F(cos_p)(const double *a)
+{
+    const double s = sin(a[AD2_V]), c = cos(a[AD2_V]);
+    return AD2_F(unary_p)(a, c, -s, -c);
+}
+static inline AD2_T AD2_F(atan_p)(const double *a)
+{
+    const double v = a[AD2_V], q = 1.0 / (1.0 + v * v);
+    return AD2_F(unary_p)(a, atan(v), q, -2.0 * v * q * q);
+}
+/* atan(y/x) for x > 0: with n = x^2 + y^2, d/dy = x/n, d/dx = -y/n,
+ * d2/dy2 = -2xy/n^2, d2/dx2 = 2xy/n^2, d2/dxdy = (y^2 - x^2)/n^2 */
+static inline AD2_T AD2_F(atan_ratio_p)(const double *y, const double *x)
+{
+    const double yv = y[AD2_V], xv = x[AD2_V], n = xv * xv + yv * yv, n2 = n * n;
+    return AD2_F(binary_p)(y, x, atan(yv / xv), xv / n, -yv / n, -2.0 * xv * yv / n2, (yv * yv - xv * xv) / n2,
+                           2.0 * xv * yv / n2);
+}
+/* rho = hypot(x, y): d/dx = x/rho, d2/dx2 = y^2/rho^3, d2/dxdy = -xy/rho^3, d2/dy2 = x^2/rho^3 */
+static inline AD2_T AD2_F(hypot_p)(const double *x, const double *y)
+{
+    const double xv = x[AD2_V], yv = y[AD2_V], rho = hypot(xv, yv);
+    if (!(rho > 0.0)) return AD2_F(const)(rho);
+    const double r3 = rho * rho * rho;
+    return AD2_F(binary_p)(x, y, rho, xv / rho, yv / rho, yv * yv / r3, -xv * yv / r3, xv * xv / r3);
+}
+/* value and stored derivatives finite (an overflowed number's derivatives are judged by the wider kind) */
+static inline int AD2_F(is_finite_p)(const double *a)
+{
+    if (!isfinite(a[AD2_V])) return 0;
+    const int n = (int)a[AD2_HI] - (int)a[AD2_LO];
+    for (int i = 0; i < n; i++) {
+        if (!isfinite(a[AD2_G + i])) return 0;
+        for (int j = i; j < n; j++)
+            if (!isfinite(a[AD2_ROW(AD2_W, i) + j])) return 0;
+    }
+    return 1;
+}
+
+#undef AD2_WH
+#undef AD2_HOFF
+#undef AD2_SZ
+#undef AD2_ROW
