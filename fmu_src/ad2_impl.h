@@ -35,6 +35,19 @@ static inline double AD2_F(hess)(const AD2_T *a, int i, int j)
     return (i >= lo && j < hi) ? a->s[AD2_ROW(AD2_W, i - lo) + j - lo] : 0.0;
 }
 
+/* the derivatives with respect to p_0..p_{n-1}: g[0..n) and h (packed n x n triangle); NaN if overflowed */
+static inline void AD2_F(derivatives)(const AD2_T *a, int n, double *g, double *h)
+{
+    const int lo = (int)a->s[AD2_LO], hi = (int)a->s[AD2_HI];
+    const double fill = lo < 0 ? NAN : 0.0;
+    for (int i = 0; i < n; i++) g[i] = fill;
+    for (int q = 0; q < n * (n + 1) / 2; q++) h[q] = fill;
+    for (int i = lo < 0 ? 0 : lo; i < hi && i < n; i++) {
+        g[i] = a->s[AD2_G + i - lo];
+        for (int j = i; j < hi && j < n; j++) h[AD2_PAIR(n, i, j)] = a->s[AD2_ROW(AD2_W, i - lo) + j - lo];
+    }
+}
+
 static inline AD2_T AD2_F(const)(double v)
 {
     AD2_T r;
@@ -104,8 +117,32 @@ static inline void AD2_F(binary_to)(AD2_T *r, const double *a, const double *b, 
         r->s[AD2_LO] = r->s[AD2_HI] = -1.0;
         return;
     }
-    if (!a_enters) la = ha = 0;
-    if (!b_enters) lb = hb = 0;
+    if (!a_enters && !b_enters) { /* a constant */
+        r->s[AD2_LO] = r->s[AD2_HI] = 0.0;
+        return;
+    }
+    if (!b_enters) { /* r'' = fa a'' + faa a' a'^T */
+        AD2_F(unary_to)(r, a, f, fa, faa);
+        return;
+    }
+    if (!a_enters) {
+        AD2_F(unary_to)(r, b, f, fb, fbb);
+        return;
+    }
+    if (la == lb && ha == hb) { /* the same range: no offsets */
+        const int n = ha - la;
+        r->s[AD2_LO] = la;
+        r->s[AD2_HI] = ha;
+        for (int i = 0; i < n; i++) {
+            const int q0 = AD2_ROW(AD2_W, i);
+            const double ai = a[AD2_G + i], bi = b[AD2_G + i];
+            const double ca = faa * ai + fab * bi, cb = fab * ai + fbb * bi;
+            for (int j = i; j < n; j++)
+                r->s[q0 + j] = fa * a[q0 + j] + fb * b[q0 + j] + ca * a[AD2_G + j] + cb * b[AD2_G + j];
+            r->s[AD2_G + i] = fa * ai + fb * bi;
+        }
+        return;
+    }
     int lo, hi;
     if (la == ha) { lo = lb; hi = hb; }
     else if (lb == hb) { lo = la; hi = ha; }

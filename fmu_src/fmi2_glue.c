@@ -926,11 +926,12 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
     }
     double y[LTCAR_NX], u[LTCAR_NU];
     current_state_and_input(c, y, u);
-    /* the point as numbers of both kinds: windowed (fast) and full (any seeds) */
-    ad2 state[LTCAR_NX], input[LTCAR_NU];
+    /* the point as windowed numbers (fast), and as full ones (any seeds) where needed */
     ad2w state_w[LTCAR_NX], input_w[LTCAR_NU];
-    for (int i = 0; i < LTCAR_NX; i++) { state[i] = ad2_const(y[i]); state_w[i] = ad2w_const(y[i]); }
-    for (int i = 0; i < LTCAR_NU; i++) { input[i] = ad2_const(u[i]); input_w[i] = ad2w_const(u[i]); }
+    double seed_g[LTCAR_NX + LTCAR_NU][AD2_N], seed_h[LTCAR_NX + LTCAR_NU][AD2_N * (AD2_N + 1) / 2];
+    double value[LTCAR_NX + LTCAR_NU];
+    for (int i = 0; i < LTCAR_NX; i++) { state_w[i] = ad2w_const(y[i]); value[i] = y[i]; }
+    for (int i = 0; i < LTCAR_NU; i++) { input_w[i] = ad2w_const(u[i]); value[LTCAR_NX + i] = u[i]; }
     int given[LTCAR_NX + LTCAR_NU] = {0}, fits = 1;
     for (size_t k = 0; k < nKnown; k++) {
         const fmi2ValueReference vr = vKnown_ref[k];
@@ -956,7 +957,7 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
                      info->min, info->max);
             return fail(c, fn, detail);
         }
-        double g[AD2_N], h[AD2_N * (AD2_N + 1) / 2];
+        double *g = seed_g[slot], *h = seed_h[slot];
         for (size_t a = 0; a < K; a++) {
             g[a] = dvKnown[k * K + a];
             if (!isfinite(g[a])) {
@@ -973,14 +974,13 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
                 return fail(c, fn, detail);
             }
         }
-        ad2_seeded(vKnown[k], (int)K, g, h, i >= 0 ? &state[i] : &input[j]);
+        value[slot] = vKnown[k];
         if (ad2w_seeded(vKnown[k], (int)K, g, h, i >= 0 ? &state_w[i] : &input_w[j])) fits = 0;
     }
     CarParameters p;
     CarEvaluation2w ew;
-    CarEvaluation2 e;
     car_parameters(c, &p);
-    /* the windowed numbers where every result fits their window (unit seeds, the usual case), else the full ones */
+    /* the windowed numbers where every result fits their window (unit seeds, the usual case) */
     int full = !fits;
     if (fits) {
         if (ltcar_evaluate_second_order_windowed(&p, state_w, input_w, &ew, c->message, sizeof c->message) != LTCAR_OK)
@@ -990,29 +990,41 @@ FMI2_Export fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
             if (rw && ad2w_overflowed(rw)) full = 1;
         }
     }
-    if (full && ltcar_evaluate_second_order(&p, state, input, &e, c->message, sizeof c->message) != LTCAR_OK)
-        return report_model_failure(c, fn);
-    for (size_t k = 0; k < nUnknown; k++) {
-        const fmi2ValueReference vr = vUnknown_ref[k];
-        const int i = state_index(vr), j = input_index(vr);
-        const ad2 *r = NULL;
-        const ad2w *rw = NULL;
-        if (full) r = evaluation2_field(&e, vr) ? evaluation2_field(&e, vr) : i >= 0 ? &state[i] : &input[j];
-        else rw = evaluation2w_field(&ew, vr) ? evaluation2w_field(&ew, vr) : i >= 0 ? &state_w[i] : &input_w[j];
-        vUnknown[k] = r ? ad2_value(r) : ad2w_value(rw);
-        int finite = isfinite(vUnknown[k]);
-        for (size_t a = 0; a < K; a++) {
-            dvUnknown[k * K + a] = r ? ad2_grad(r, (int)a) : ad2w_grad(rw, (int)a);
-            finite = finite && isfinite(dvUnknown[k * K + a]);
-            for (size_t b = a; b < K; b++) {
-                const double d2 = r ? ad2_hess(r, (int)a, (int)b) : ad2w_hess(rw, (int)a, (int)b);
-                d2vUnknown[k * P + AD2_PAIR(K, a, b)] = d2;
-                finite = finite && isfinite(d2);
-            }
+    if (full) { /* the full numbers: evaluated again, the results taken from there */
+        ad2 state[LTCAR_NX], input[LTCAR_NU];
+        CarEvaluation2 e;
+        for (int i = 0; i < LTCAR_NX + LTCAR_NU; i++) {
+            ad2 *z = i < LTCAR_NX ? &state[i] : &input[i - LTCAR_NX];
+            if (given[i]) ad2_seeded(value[i], (int)K, seed_g[i], seed_h[i], z);
+            else *z = ad2_const(value[i]);
         }
+        if (ltcar_evaluate_second_order(&p, state, input, &e, c->message, sizeof c->message) != LTCAR_OK)
+            return report_model_failure(c, fn);
+        for (size_t k = 0; k < nUnknown; k++) {
+            const fmi2ValueReference vr = vUnknown_ref[k];
+            const int i = state_index(vr), j = input_index(vr);
+            const ad2 *r = evaluation2_field(&e, vr) ? evaluation2_field(&e, vr) : i >= 0 ? &state[i] : &input[j];
+            vUnknown[k] = ad2_value(r);
+            if (K > 0) ad2_derivatives(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
+        }
+    } else {
+        for (size_t k = 0; k < nUnknown; k++) {
+            const fmi2ValueReference vr = vUnknown_ref[k];
+            const int i = state_index(vr), j = input_index(vr);
+            const ad2w *r = evaluation2w_field(&ew, vr) ? evaluation2w_field(&ew, vr)
+                          : i >= 0 ? &state_w[i] : &input_w[j];
+            vUnknown[k] = ad2w_value(r);
+            if (K > 0) ad2w_derivatives(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
+        }
+    }
+    for (size_t k = 0; k < nUnknown; k++) {
+        int finite = isfinite(vUnknown[k]);
+        for (size_t q = 0; q < K && finite; q++) finite = isfinite(dvUnknown[k * K + q]);
+        for (size_t q = 0; q < P && finite; q++) finite = isfinite(d2vUnknown[k * P + q]);
         if (!finite) {
             snprintf(detail, sizeof detail, "the value or a derivative of %s is not finite (value %g): "
-                     "seeds too large or the point outside the model's numeric range", VARIABLE_INFO[vr].name, vUnknown[k]);
+                     "seeds too large or the point outside the model's numeric range",
+                     VARIABLE_INFO[vUnknown_ref[k]].name, vUnknown[k]);
             return fail(c, fn, detail);
         }
     }
