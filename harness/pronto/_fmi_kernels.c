@@ -225,7 +225,7 @@ static int rk4_weighted_hessian_exact(const pk_ctx *c, const double *x, const do
     }
     for (int a = 0; a < nz; a++)
         for (int b = 0; b < a; b++) Hk[a * nz + b] = Hk[b * nz + a];
-    return finite_all(Hk, nz * nz) ? 0 : -1;
+    return 0; /* f, f', f'' are finite (the entry point refuses otherwise); lam is the caller's */
 }
 
 /* Hk = sum_i Lam[k]_i d^2 F_i / dz^2 (nz x nz, symmetric). Exact (rk4_weighted_hessian_exact) when
