@@ -20,14 +20,15 @@ SO        := $(STAGE)/binaries/linux64/ltcar.so
 FMU       := build/ltcar.fmu
 ASAN_SO   := build/asan/ltcar.so
 
-.PHONY: all venv fmu fmu3 asan test test-c demo bench reference clean
+.PHONY: all venv fmu fmu3 kernels asan lint test test-c demo bench reference clean
 
-all: fmu
+all: fmu kernels
 
 venv: $(STAMP)
+# the test and study extras (Dask sweeps, the commonroad reference generator, ruff); `make bench` adds CasADi
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(VPY) -m pip install --quiet --disable-pip-version-check -e '.[test]'
+	$(VPY) -m pip install --disable-pip-version-check --progress-bar off -e '.[test,dask,reference]'
 	touch $@
 
 # the C view of modelDescription.xml: value-reference enum, variable table, GUID
@@ -45,6 +46,17 @@ $(FMU): $(SO) modelDescription.xml
 	cp $(MODEL_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAGE)/sources/
 	cp modelDescription.xml $(STAGE)/
 	rm -f $@ && cd $(STAGE) && ../../$(VPY) -m zipfile -c ../ltcar.fmu modelDescription.xml binaries sources
+
+# C kernels of the harness: inner loops calling an FMU's FMI functions (loaded with ctypes from
+# harness/_lib/, shipped as package data; harness/kernels.py refuses to run without them)
+KERNEL_DIR := harness/_lib
+KERNELS    := $(KERNEL_DIR)/pronto_fmi_kernels.so
+
+$(KERNEL_DIR)/pronto_fmi_kernels.so: harness/pronto/_fmi_kernels.c
+	@mkdir -p $(dir $@)
+	$(CC) -std=c11 -O2 -fPIC -shared $(WARN) $< -o $@ -lm
+
+kernels: $(KERNELS)
 
 # FMI 3.0 FMU: the same model sources behind the FMI 3.0 adapter fmu_src/fmi3_glue.c (which compiles
 # fmi2_glue.c into its own translation unit, so only fmi3* symbols are exported). Its modelDescription.xml,
@@ -100,10 +112,13 @@ test-c: build/asan/fmi_call_test build/fmi_thread_test
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --restore build/asan/xproc_state.bin
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml
 
-test: $(FMU) $(FMU3) test-c
+lint: $(STAMP)
+	$(VPY) -m ruff check harness tests benchmarks fmu_src
+
+test: lint $(FMU) $(FMU3) $(KERNELS) test-c
 	$(VPY) -m pytest -q
 
-demo: $(FMU)
+demo: $(FMU) $(KERNELS)
 	$(VPY) -m harness demo --out out/demo
 
 # C micro-benchmark: the model compiled from the same sources, and the FMU binary called from C
@@ -113,7 +128,8 @@ $(BENCH_C): benchmarks/bench_derivative.c fmu_src/ltcar_model.c $(MODEL_HDR) $(G
 	$(CC) $(filter-out -fPIC -fvisibility=hidden,$(CFLAGS)) -I$(FMPY_C) -Ibuild/generated -Ifmu_src \
 	  benchmarks/bench_derivative.c fmu_src/ltcar_model.c -o $@ -ldl -lm
 
-bench: $(FMU) $(BENCH_C)
+bench: $(FMU) $(KERNELS) $(BENCH_C)
+	$(VPY) -m pip install --quiet --disable-pip-version-check -e '.[bench]'
 	$(VPY) benchmarks/bench_fmu.py --c-bench $(BENCH_C)
 
 # regenerate every reference trace (commonroad MB + driver) and refit the matching LT-CAR car
@@ -122,4 +138,4 @@ reference: $(FMU)
 	$(VPY) -m harness fit-tires
 
 clean:
-	rm -rf build out
+	rm -rf build out $(KERNEL_DIR)

@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import casadi as ca  # noqa: E402
 
 from harness.exploration import INPUTS, controlled_inputs, input_columns, quasi_static_curve  # noqa: E402
-from harness.fmu import ModelExchangeEvaluator  # noqa: E402
+from harness.fmi import ModelExchangeEvaluator  # noqa: E402
 from harness.manoeuvres import chicane  # noqa: E402
 from harness.presets import resolve_car  # noqa: E402
 from harness.pronto.cost import LeastSquaresCost  # noqa: E402
@@ -46,7 +46,7 @@ from harness.pronto.regulator import RegulatorWeights, lqr_gains  # noqa: E402
 from harness.pronto.solver import ProntoOptions, pronto  # noqa: E402
 from harness.quasi_static import QuasiStaticSolver  # noqa: E402
 
-from harness.commands.explore import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights  # noqa: E402
+from harness.exploration_studies import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights  # noqa: E402
 
 
 # ------------------------------------------------------------- the model in CasADi symbols

@@ -30,9 +30,9 @@ from typing import Callable, Mapping, Protocol, Sequence
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
 
-from harness.fmu import (INPUT_NAMES, STATE_NAMES, FmuError, LoadedFmu, _Logger, _split_parameters)
+from harness.fmi import INPUT_NAMES, STATE_NAMES, FmuError, FmuInstance, LoadedFmu, ParameterSet
+from harness.fmi.instance import CO_SIMULATION
 
 DEFAULT_STEP = 0.01
 RECORDED_OUTPUTS: tuple[str, ...] = STATE_NAMES + (
@@ -93,20 +93,13 @@ class CoSimulator:
     def __init__(self, fmu: LoadedFmu | str | os.PathLike | None = None,
                  outputs: Sequence[str] = RECORDED_OUTPUTS, instance_name: str = "cosim") -> None:
         self.fmu = fmu if isinstance(fmu, LoadedFmu) else LoadedFmu.load(fmu)
-        md = self.fmu.model_description
-        if not str(md.fmiVersion).startswith("2."):
-            raise FmuError(f"{self.fmu.path}: FMI {md.fmiVersion} FMU; the co-simulation master drives FMI 2.0 "
-                           f"Co-Simulation FMUs")
-        if md.coSimulation is None:
-            raise FmuError(f"{self.fmu.path}: the FMU has no Co-Simulation interface")
         self.fmu.require(list(STATE_NAMES) + list(INPUT_NAMES) + list(outputs))
         self.outputs = tuple(outputs)
-        self._logger = _Logger()
-        self._slave = FMU2Slave(guid=md.guid, unzipDirectory=str(self.fmu.unzip_dir),
-                                modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
-        self._slave.instantiate(callbacks=self._logger.callbacks)
+        self._instance = FmuInstance(self.fmu, CO_SIMULATION, name=instance_name)
+        self._logger = self._instance.logger
+        self._slave = self._instance.fmu_object
         self._used = False
-        self.can_interpolate = bool(getattr(md.coSimulation, "canInterpolateInputs", False))
+        self.can_interpolate = bool(getattr(self._instance.interface, "canInterpolateInputs", False))
         vr = self.fmu.vr
         self._n_out = len(self.outputs)
         self._out_vr = (ctypes.c_uint * self._n_out)(*[vr[n] for n in self.outputs])
@@ -116,7 +109,6 @@ class CoSimulator:
         self._in_buf = (ctypes.c_double * 3)()
         self._order = (ctypes.c_int * 3)(1, 1, 1)
         self._der_buf = (ctypes.c_double * 3)()
-        self._x_vr = [vr[n] for n in STATE_NAMES]
         s = self._slave
         self._c = s.component
         self._set_real = s.fmi2SetReal
@@ -126,10 +118,11 @@ class CoSimulator:
 
     # -- lifecycle
     def close(self) -> None:
-        if self._slave is not None:
+        if self._instance is not None:
             try:
-                self._slave.freeInstance()
+                self._instance.free()
             finally:
+                self._instance = None
                 self._slave = None
 
     def __enter__(self) -> "CoSimulator":
@@ -138,29 +131,18 @@ class CoSimulator:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _error(self, what: str) -> FmuError:
-        return FmuError(f"{self.fmu.path}: {what}: {self._logger.last_error()}")
-
     def _start(self, parameters: Mapping[str, float | int | str], x0: Sequence[float], u0: Sequence[float],
                t0: float, t_stop: float) -> None:
-        s = self._slave
-        real, ints = _split_parameters(self.fmu, dict(parameters))
+        values = ParameterSet.from_mapping(self.fmu, dict(parameters))
+        starts = {**dict(zip(STATE_NAMES, map(float, x0))), **dict(zip(INPUT_NAMES, map(float, u0)))}
+        if self._used:
+            self._instance.reset()
+        self._used = True
+        self._logger.clear()
         try:
-            if self._used:
-                s.reset()
-            self._used = True
-            self._logger.messages.clear()
-            s.setupExperiment(startTime=float(t0), stopTime=float(t_stop))
-            if real:
-                s.setReal(list(real), list(real.values()))
-            if ints:
-                s.setInteger(list(ints), list(ints.values()))
-            s.setReal(self._x_vr, [float(v) for v in x0])
-            s.setReal(list(self._in_vr), [float(v) for v in u0])
-            s.enterInitializationMode()
-            s.exitInitializationMode()
-        except FMICallException as exc:
-            raise self._error("initializing the co-simulation") from exc
+            self._instance.initialize(values, starts, start_time=t0, stop_time=t_stop)
+        except FmuError as exc:
+            raise FmuError(f"{self.fmu.path}: initializing the co-simulation: {self._logger.last_error()}") from exc
 
     # -- per-step primitives (direct FMI calls on preallocated buffers)
     def _set_inputs(self, u0: float, u1: float, u2: float) -> None:
@@ -284,6 +266,25 @@ class CoSimulator:
         return self._trace(time, out, inputs, last, "closed_loop", failure, progress, extra)
 
 
+def simulate_cosimulation(fmu: LoadedFmu | str | os.PathLike | None, time: np.ndarray, inputs: np.ndarray,
+                          x0: Sequence[float], parameters: Mapping[str, float | int | str] | None = None,
+                          outputs: Sequence[str] = STATE_NAMES) -> np.ndarray:
+    """One open-loop Co-Simulation run with inputs held over each step.
+
+    time: communication points t_0 < t_1 < ... (variable steps allowed); inputs: array (len(time), 3)
+    of (delta, kappa_front, kappa_rear), held over [t_k, t_{k+1}); returns array (len(time),
+    len(outputs)) sampled at the communication points, each row with the inputs of that point set.
+    Raises FmuError if the FMU refuses a step.
+    """
+    recorded = tuple(dict.fromkeys(tuple(STATE_NAMES) + tuple(outputs)))  # the master always records the states
+    with CoSimulator(fmu, outputs=recorded, instance_name="cosim") as sim:
+        trace = sim.open_loop(time, inputs, x0, parameters, interpolate=False)
+        path = sim.fmu.path
+    if trace.failure:
+        raise FmuError(f"{path}: {trace.failure}")
+    return np.column_stack([trace.signals[name] for name in outputs])
+
+
 def resample_inputs(table, time: np.ndarray) -> np.ndarray:
     """The case's inputs (a crosscheck.Table) linearly interpolated onto the communication points."""
     t = table.time
@@ -389,7 +390,7 @@ class DriverController:
       slip, loads measured by the FMU, slips clipped to +-gains.abs_slip like ABS/traction control).
     """
 
-    def __init__(self, driver, mapping: SlipMapping, s_start: float, servo: bool = True, n_steps: int = 0) -> None:
+    def __init__(self, driver, mapping: SlipMapping, s_start: float, servo: bool = True) -> None:
         self.driver = driver
         self.mapping = mapping
         self.s_start = float(s_start)
@@ -434,9 +435,9 @@ class DriverController:
 
 
 def path_from_reference(case, ds: float = 0.05):
-    """A manoeuvres.Path along the reference car's own trajectory (for cases that are not one of the
+    """A manoeuvres.RoadPath along the reference car's own trajectory (for cases that are not one of the
     documented manoeuvres, e.g. the synthetic test fixture), with the speed it drove as the profile."""
-    from harness.manoeuvres import Path, SpeedProfile
+    from harness.manoeuvres import RoadPath, SpeedProfile
     ref = case.reference
     x, y = ref["x"], ref["y"]
     s_raw = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
@@ -444,7 +445,7 @@ def path_from_reference(case, ds: float = 0.05):
     xs, ys = np.interp(s, s_raw, x), np.interp(s, s_raw, y)
     psi = np.unwrap(np.arctan2(np.gradient(ys, s), np.gradient(xs, s)))
     kappa = np.gradient(psi, s)
-    path = Path(s, xs, ys, psi, kappa, False, f"the reference trajectory of {case.name}")
+    path = RoadPath(s, xs, ys, psi, kappa, False, f"the reference trajectory of {case.name}")
     v = np.hypot(ref["v_x"], ref["v_y"])
     speed = SpeedProfile(s, np.interp(s, s_raw, v), f"the reference speed of {case.name}")
     return path, speed, float(np.interp(case.start_time, ref.time, s_raw))
@@ -459,10 +460,7 @@ def controller_for_case(case, car, step: float = DEFAULT_STEP, servo: bool = Tru
     from harness import manoeuvres
     if case.name in manoeuvres.CASE_NAMES:
         man = manoeuvres.get_manoeuvre(case.name)
-        if hasattr(driver_mod, "driver_for"):
-            driver = driver_mod.driver_for(man)
-        else:  # the driver module before it offered driver_for
-            driver = driver_mod.Driver(man.path, man.speed, driver_mod.DriverGains(), drive_limit=manoeuvres.drive_limit)
+        driver = driver_mod.driver_for(man)
         # the station of the reference's state at StartTime
         s0 = float(np.interp(case.start_time, case.reference.time, case.reference["station"]))
     else:

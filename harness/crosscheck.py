@@ -40,8 +40,14 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-REFERENCE_DIR = REPO_ROOT / "reference_data"
+# The reference cases: $LTCAR_REFERENCE_DIR, else reference_data/ under the current directory (the
+# repository root, where the Makefile and the tests run); every command takes --reference-dir.
+REFERENCE_DIR = Path("reference_data")
+
+
+def default_reference_dir() -> Path:
+    env = os.environ.get("LTCAR_REFERENCE_DIR")
+    return Path(env) if env else REFERENCE_DIR
 
 INPUT_COLUMNS: tuple[str, ...] = ("time", "delta", "kappa_front", "kappa_rear")
 REF_COLUMNS: tuple[str, ...] = ("time", "x", "y", "psi", "v_x", "v_y", "psi_dot",
@@ -368,16 +374,16 @@ def read_case(directory: str | Path, name: str | None = None) -> Case:
                 thresholds=read_thresholds(files["thresholds"]), readme=readme)
 
 
-def list_cases(root: str | Path = REFERENCE_DIR) -> list[str]:
+def list_cases(root: str | Path | None = None) -> list[str]:
     """Names of the case folders under root (those holding a `<name>_ref.csv`)."""
-    root = Path(root)
+    root = default_reference_dir() if root is None else Path(root)
     if not root.is_dir():
         return []
     return sorted(d.name for d in root.iterdir() if d.is_dir() and (d / f"{d.name}_ref.csv").is_file())
 
 
-def load_cases(names: Sequence[str] | None = None, root: str | Path = REFERENCE_DIR) -> list[Case]:
-    root = Path(root)
+def load_cases(names: Sequence[str] | None = None, root: str | Path | None = None) -> list[Case]:
+    root = default_reference_dir() if root is None else Path(root)
     available = list_cases(root)
     if names:
         unknown = [n for n in names if n not in available and not Path(n).is_dir()]
@@ -419,15 +425,6 @@ def check_fmu_variables(fmu, case: Case | None = None) -> None:
                                     + "; ".join(problems), column=(missing or [None])[0])
 
 
-def fmu_units(fmu) -> dict[str, str]:
-    out = {}
-    for v in fmu.model_description.modelVariables:
-        unit = getattr(v, "unit", None)
-        if unit:
-            out[v.name] = unit
-    return out
-
-
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Writes `data` to `path` through a temporary file in the same folder and os.replace: a reader sees
     the old file or the new one, never half of one, and a failure leaves the old file as it was."""
@@ -462,8 +459,3 @@ def format_csv(header: Sequence[str], columns: Sequence[np.ndarray], fmt: str = 
     data = np.column_stack(columns)
     lines.extend(",".join(fmt % v for v in row) for row in data)
     return "\n".join(lines) + "\n"
-
-
-def write_csv_atomic(path: str | Path, header: Sequence[str], columns: Sequence[np.ndarray],
-                     fmt: str = "%.17g") -> None:
-    atomic_write_text(path, format_csv(header, columns, fmt))

@@ -40,7 +40,7 @@ from typing import Callable
 
 import numpy as np
 
-from harness.manoeuvres import Manoeuvre, Path, SpeedProfile, drive_limit
+from harness.manoeuvres import Manoeuvre, RoadPath, SpeedProfile, drive_limit
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ class Driver:
     (or call `reset`). `drive_limit(v)`, if given, further caps the acceleration asked at speed v.
     """
 
-    path: Path
+    path: RoadPath
     speed: SpeedProfile
     gains: DriverGains = field(default_factory=DriverGains)
     drive_limit: Callable[[float], float] | None = None

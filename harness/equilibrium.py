@@ -21,7 +21,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from harness.fmu import LoadedFmu, ModelEvaluationError, ModelExchangeEvaluator
+from harness.fmi import LoadedFmu, ModelEvaluationError, ModelExchangeEvaluator
 
 ETA_NAMES: tuple[str, ...] = ("a_lat", "beta", "delta", "kappa")
 DYNAMIC_STATES = slice(3, 6)          # v_x, v_y, psi_dot

@@ -5,7 +5,7 @@
   chi_d - beta_qs, v_x, v_y, v_d sigma_d), u_qs the equilibrium inputs; beyond the fold, the
   LT2-CAR quasi-static point instead (it always exists).
 - `reference_curve`: a reference trace (the chicane's "Adams" stand-in) as desired curve, inputs 0.
-- `continuation`: Algorithm 3: each optimum, carried onto the next curve's grid by station, is the
+- `exploration_strategy`: Algorithm 3 (embedding and continuation over desired curves): each optimum, carried onto the next curve's grid by station, is the
   next initial trajectory; the first initial trajectory is the projection of the first desired curve.
 - error figures: path error against a path or a reference, speed and side slip, axle loads.
 """
@@ -18,7 +18,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from harness.manoeuvres import Path, Segment, SpeedProfile
+from harness.manoeuvres import RoadPath, Segment, SpeedProfile
 from harness.pronto.cost import LeastSquaresCost
 from harness.pronto.model import DiscreteModel
 from harness.pronto.projection import Trajectory
@@ -78,7 +78,7 @@ class DesiredCurve:
 STUDY_TRACK_LAST_RADIUS = 50.0
 
 
-def study_track_path(last_radius: float = STUDY_TRACK_LAST_RADIUS, merge_last: bool = True) -> Path:
+def study_track_path(last_radius: float = STUDY_TRACK_LAST_RADIUS, merge_last: bool = True) -> RoadPath:
     """The circuit of the constant-speed study (Algorithm 5): the handling track of harness.manoeuvres
     (handling_track_path: same straights, corners 1-10, 30 m clothoids), whose last two right-hand
     corners (R 90 m 45 deg, then R 70 m, into the main straight) are merged into one last corner of
@@ -109,7 +109,7 @@ def study_track_path(last_radius: float = STUDY_TRACK_LAST_RADIUS, merge_last: b
     desc = ("harness.manoeuvres handling track with " + ("its last two corners merged into one last corner"
             if merge_last else "the last corner") + f" of R {last_radius:g} m, {last:.0f} deg, before the main "
             f"straight: {path.length:.0f} m, main straight {l_main:.1f} m, east straight {l_east:.1f} m")
-    return Path(path.s, path.x, path.y, path.psi, path.kappa, True, desc)
+    return RoadPath(path.s, path.x, path.y, path.psi, path.kappa, True, desc)
 
 
 def station_of_time(speed: SpeedProfile, s_start: float, s_stop: float, t: np.ndarray) -> np.ndarray:
@@ -126,7 +126,7 @@ def profile_duration(speed: SpeedProfile, s_start: float, s_stop: float) -> floa
     return float(np.sum(2.0 * np.diff(s_fine) / (v[1:] + v[:-1])))
 
 
-def quasi_static_curve(name: str, path: Path, speed: SpeedProfile, s_start: float, s_stop: float, dt: float,
+def quasi_static_curve(name: str, path: RoadPath, speed: SpeedProfile, s_start: float, s_stop: float, dt: float,
                        solver: QuasiStaticSolver, fallback: QuasiStaticSolver | None = None) -> DesiredCurve:
     """The quasi-static desired curve (Section IV-B) sampled every ~dt seconds."""
     T = profile_duration(speed, s_start, s_stop)
@@ -199,7 +199,7 @@ class StepResult:
     input_names: tuple[str, ...] = INPUTS   # the model's inputs: the columns of result.traj.U
 
 
-def continuation(model: DiscreteModel, curves: Sequence[DesiredCurve],
+def exploration_strategy(model: DiscreteModel, curves: Sequence[DesiredCurve],
                  weights: Callable[[DesiredCurve], tuple[np.ndarray, np.ndarray, np.ndarray]],
                  regulator: RegulatorWeights, options: ProntoOptions | None = None,
                  on_iteration: Callable[[int, IterationRecord], None] | None = None,
@@ -279,7 +279,7 @@ def reference_errors(X: np.ndarray, loads: np.ndarray, curve: DesiredCurve) -> d
     return out
 
 
-def path_figures(X: np.ndarray, path: Path, s0: float, v_desired: float | None = None) -> dict:
+def path_figures(X: np.ndarray, path: RoadPath, s0: float, v_desired: float | None = None) -> dict:
     """Cross-track offset from the desired path, speed and side slip along the run."""
     st, off = path.project_many(X[:, 0], X[:, 1], s0=s0)
     v = speed(X)
@@ -296,7 +296,7 @@ def path_figures(X: np.ndarray, path: Path, s0: float, v_desired: float | None =
     return out, st, off
 
 
-def last_corner_window(path: Path) -> tuple[float, float]:
+def last_corner_window(path: RoadPath) -> tuple[float, float]:
     """Stations [start, end] of the circuit's last corner: the curved stretch that ends the lap (where
     the curvature is nonzero up to the end, clothoids included)."""
     curved = np.abs(path.kappa) > 1e-9
@@ -308,7 +308,7 @@ def last_corner_window(path: Path) -> tuple[float, float]:
     return float(path.s[k]), float(path.s[-1])
 
 
-def last_corner_figures(X: np.ndarray, station: np.ndarray, offset: np.ndarray, path: Path,
+def last_corner_figures(X: np.ndarray, station: np.ndarray, offset: np.ndarray, path: RoadPath,
                         v_desired: float, margin: float = 100.0) -> dict:
     """Speed, side slip and path error in the last corner of a circuit lap and `margin` metres either
     side (the lap ends at the corner's exit, so the margin after it is on the next lap's main straight);

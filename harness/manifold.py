@@ -25,7 +25,7 @@ from harness.continuation import (ContinuationError, ContinuationOptions, refine
                                   trace_curve)
 from harness.equilibrium import (EquilibriumProblem, ModelEvaluationError, check_speed,
                                  make_evaluator)
-from harness.fmu import LoadedFmu
+from harness.fmi import LoadedFmu
 from harness.presets import CarPreset
 from harness.stability import eigen_stability
 

@@ -356,3 +356,24 @@ def plot_fig4(sens: Sequence[Slice], path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def report_section(out_dir: Path):
+    """The equilibrium-manifold report section (harness.report.Section) from a study's output folder
+    (harness.manifold_study.write_manifold_outputs): summary, the paper's claims checked, the figures."""
+    import json
+
+    from harness.report import Section, esc
+    out_dir = Path(out_dir)
+    claims = json.loads((out_dir / "claims.json").read_text())
+    rows = "".join(
+        f"<tr><td>{esc(c['paper'])}</td><td>{esc(c['finding'])}</td>"
+        f"<td class=\"{'pass' if c['reproduces'] else 'fail'}\">{'yes' if c['reproduces'] else 'no'}</td></tr>"
+        for c in claims)
+    html = (f"<p>Slices of the equilibrium manifold (Section III) traced by predictor-corrector continuation "
+            f"on the FMU; files in <code>{esc(out_dir)}</code>.</p>"
+            f"<pre>{esc((out_dir / 'summary.txt').read_text())}</pre>"
+            f"<h3>The paper's claims, checked</h3><table><tr><th>paper</th><th>this model</th>"
+            f"<th>reproduces</th></tr>{rows}</table>")
+    images = [(p.stem, p.read_bytes()) for p in sorted(out_dir.glob("fig*.png"))]
+    return Section("Equilibrium manifold (Section III)", html, images)

@@ -8,7 +8,7 @@ Everything here is in the FMU's frame conventions (see docs/model.md):
 * the lateral offset of a point from the path is positive to the right of the path (the body
   y axis direction (-sin psi, cos psi)).
 
-A `Path` is a densely sampled planar curve (station s, x, y, psi, kappa); a `SpeedProfile` gives the
+A `RoadPath` is a densely sampled planar curve (station s, x, y, psi, kappa); a `SpeedProfile` gives the
 desired speed as a function of station; a `Manoeuvre` bundles both with the start state and the
 length to drive. `get_manoeuvre(NAME)` builds the cases that `python -m harness reference` writes
 under reference_data/ (see `CASE_NAMES`).
@@ -67,7 +67,7 @@ def clothoid(length: float, k0: float, k1: float) -> Segment:
 
 
 @dataclass(frozen=True)
-class Path:
+class RoadPath:
     """A planar path sampled at a fine, uniform station step."""
 
     s: np.ndarray
@@ -81,7 +81,7 @@ class Path:
     # -- construction
     @classmethod
     def from_segments(cls, segments: Sequence[Segment], ds: float = 0.05, x0: float = 0.0, y0: float = 0.0,
-                      psi0: float = 0.0, closed: bool = False, description: str = "") -> "Path":
+                      psi0: float = 0.0, closed: bool = False, description: str = "") -> "RoadPath":
         """Integrates the curvature of the segments (exact heading, trapezoidal position)."""
         if not segments:
             raise ValueError("a path needs at least one segment")
@@ -105,7 +105,7 @@ class Path:
         return cls(s, x, y, psi, kappa, closed, description)
 
     @classmethod
-    def from_lateral_profile(cls, xs: np.ndarray, ys: np.ndarray, description: str = "") -> "Path":
+    def from_lateral_profile(cls, xs: np.ndarray, ys: np.ndarray, description: str = "") -> "RoadPath":
         """A path y(x) (x increasing, the path heading roughly north); heading and curvature are exact
         derivatives of the sampled, twice-differentiable profile, the station its arc length."""
         xs = np.asarray(xs, float)
@@ -269,21 +269,21 @@ class SpeedProfile:
         return np.interp(s, self.s, self._time)
 
 
-def constant_speed(path: Path, v: float) -> SpeedProfile:
+def constant_speed(path: RoadPath, v: float) -> SpeedProfile:
     if not v > 0:
         raise ValueError(f"speed must be positive, got {v}")
     return SpeedProfile(path.s.copy(), np.full(len(path.s), float(v)), f"constant {v:.3g} m/s",
                         path.length if path.closed else None)
 
 
-def ramp_speed(path: Path, v0: float, accel: float, v_end: float) -> SpeedProfile:
+def ramp_speed(path: RoadPath, v0: float, accel: float, v_end: float) -> SpeedProfile:
     """Speed rising at a constant rate `accel` [m/s^2] from v0, held at v_end once reached."""
     v = np.sqrt(v0**2 + 2.0 * accel * path.s)
     v = np.minimum(v, v_end)
     return SpeedProfile(path.s.copy(), v, f"ramp {v0:.3g} m/s + {accel:.3g} m/s^2 up to {v_end:.3g} m/s")
 
 
-def max_speed_profile(path: Path, a_max: float, v_entry: float, a_brake_max: float | None = None,
+def max_speed_profile(path: RoadPath, a_max: float, v_entry: float, a_brake_max: float | None = None,
                       drive_limit: Callable[[float], float] | None = None, v_max: float = math.inf,
                       v_exit: float | None = None) -> SpeedProfile:
     """The fastest speed profile along `path` under a combined acceleration limit.
@@ -338,7 +338,7 @@ class Manoeuvre:
 
     name: str
     title: str
-    path: Path
+    path: RoadPath
     speed: SpeedProfile
     s_stop: float
     s_start: float = 0.0
@@ -374,7 +374,7 @@ CHICANE_BRAKE_MAX = 5.0      # m/s^2, braking limit of the profile (the driver m
 CHICANE_FRACTIONS = (50, 60, 70, 80, 90, 100)
 
 
-def chicane_path() -> Path:
+def chicane_path() -> RoadPath:
     R1, R2 = 110.0, 110.0
     segs = [
         straight(320.0),
@@ -383,7 +383,7 @@ def chicane_path() -> Path:
         clothoid(50.0, 0.0, -1.0 / R2), arc(-R2, angle_deg=25.0), clothoid(50.0, -1.0 / R2, 0.0),
         straight(200.0),
     ]
-    return Path.from_segments(segs, description=(
+    return RoadPath.from_segments(segs, description=(
         "chicane: 320 m straight; right bend (50 m clothoid, R 110 m arc of 25 deg, 50 m clothoid); 60 m straight; "
         "left bend (mirror image); 200 m straight. Total heading change of each bend: 51 deg."))
 
@@ -442,7 +442,7 @@ def dlc_layout(width: float = VEHICLE_WIDTH) -> dict:
     }
 
 
-def dlc_path(width: float = VEHICLE_WIDTH, lead_in: float = 60.0, run_out: float = 60.0) -> Path:
+def dlc_path(width: float = VEHICLE_WIDTH, lead_in: float = 60.0, run_out: float = 60.0) -> RoadPath:
     """Centre line of the driven path through the ISO 3888-1 lanes (a left lane change in the ISO sense,
     i.e. towards negative y in the FMU's NED frame).
 
@@ -468,7 +468,7 @@ def dlc_path(width: float = VEHICLE_WIDTH, lead_in: float = 60.0, run_out: float
     x = np.arange(-lead_in, 125.0 + run_out + 1e-9, 0.05)
     y_iso = (y1 + lateral_step(x, 15.0 - e1, 30.0 + 2 * e1, y3 - y1)
              + lateral_step(x, 70.0 - e2, 25.0 + 2 * e2, y5 - y3))
-    path = Path.from_lateral_profile(x + lead_in, -y_iso)
+    path = RoadPath.from_lateral_profile(x + lead_in, -y_iso)
     path_kappa = path.kappa
     return replace(path, description=(
         f"ISO 3888-1 double lane change for a car {width} m wide (left lane change). Lane widths "
@@ -498,9 +498,9 @@ CIRCLE_ACCEL = 0.12
 CIRCLE_V_END = 21.5   # a_lat 7.7 m/s^2: the MB car lifts its inner front wheel at about 8.9 m/s^2
 
 
-def circle_path(radius: float = CIRCLE_RADIUS, laps: float = 6.0) -> Path:
+def circle_path(radius: float = CIRCLE_RADIUS, laps: float = 6.0) -> RoadPath:
     """A right-hand circle (clockwise seen from above) entered from a straight through a clothoid."""
-    return Path.from_segments([straight(30.0), clothoid(30.0, 0.0, 1.0 / radius),
+    return RoadPath.from_segments([straight(30.0), clothoid(30.0, 0.0, 1.0 / radius),
                                Segment(laps * 2 * math.pi * radius, 1.0 / radius, 1.0 / radius)],
                               description=f"30 m straight, 30 m clothoid, then a right-hand circle of radius {radius} m")
 
@@ -557,25 +557,25 @@ def track_segments(l_main: float, l_east: float, corners=TRACK_CORNERS, straight
     return segs
 
 
-def closed_circuit(segments_of, name: str) -> tuple[Path, float, float]:
+def closed_circuit(segments_of, name: str) -> tuple[RoadPath, float, float]:
     """Closes a circuit exactly: segments_of(l_main, l_east) gives its segments, and its end position is
     linear in the lengths of the north and east straights, so one correction step closes it. Returns the
     path and the two straights' lengths."""
     l_main, l_east = 600.0, 300.0
     for _ in range(2):
-        P = Path.from_segments(segments_of(l_main, l_east), ds=0.1)
+        P = RoadPath.from_segments(segments_of(l_main, l_east), ds=0.1)
         l_main -= P.x[-1] - P.x[0]
         l_east -= P.y[-1] - P.y[0]
     if min(l_main, l_east) <= 20.0:
         raise RuntimeError(f"{name} does not close with positive straights ({l_main:.1f}, {l_east:.1f})")
-    path = Path.from_segments(segments_of(l_main, l_east), ds=0.1, closed=True)
+    path = RoadPath.from_segments(segments_of(l_main, l_east), ds=0.1, closed=True)
     gap = math.hypot(path.x[-1] - path.x[0], path.y[-1] - path.y[0])
     if gap > 1e-3:
         raise RuntimeError(f"{name} closure error {gap:.3g} m")
     return path, l_main, l_east
 
 
-def handling_track_path() -> Path:
+def handling_track_path() -> RoadPath:
     """The handling circuit (track_segments with its defaults), closed exactly."""
     path, l_main, l_east = closed_circuit(track_segments, "handling track")
     radii = [120.0] + [abs(r) for r, _ in TRACK_CORNERS] + [TRACK_LAST_RADIUS]
@@ -583,7 +583,7 @@ def handling_track_path() -> Path:
             f"{max(radii):.0f} m, {TRACK_CLOTHOID:.0f} m clothoids at both ends of every arc), main straight "
             f"{l_main:.1f} m heading north, back straight {l_east:.1f} m heading east; corners 1..12: "
             + ", ".join(f"R{r:+.0f}" for r in [120.0] + [r for r, _ in TRACK_CORNERS] + [TRACK_LAST_RADIUS]))
-    return Path(path.s, path.x, path.y, path.psi, path.kappa, True, desc)
+    return RoadPath(path.s, path.x, path.y, path.psi, path.kappa, True, desc)
 
 
 def handling_track(speed: float = TRACK_SPEED) -> Manoeuvre:

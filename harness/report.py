@@ -29,7 +29,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from harness.crosscheck import REPO_ROOT, atomic_write_text  # noqa: E402
+from harness.crosscheck import atomic_write_text  # noqa: E402
 from harness.metrics import SIGNAL_UNITS, Comparison  # noqa: E402
 
 ImageLike = Union[bytes, "matplotlib.figure.Figure"]
@@ -118,7 +118,9 @@ class Report:
 
 # -- identity of what was tested
 
-def git_revision(root: Path = REPO_ROOT) -> str:
+def git_revision(root: Path | None = None) -> str:
+    """The git revision of the checkout at `root` (default: the current directory)."""
+    root = Path.cwd() if root is None else root
     try:
         rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
                              timeout=10).stdout.strip()

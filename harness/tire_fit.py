@@ -5,7 +5,7 @@ Appendix A are fitted by nonlinear least squares (scipy.optimize.least_squares) 
 tire's force curves per unit load, pure and combined slip, at each axle's nominal (static) wheel
 load, as the paper did for its Adams car. The reference curves are commonroad's own tire functions
 (`vehiclemodels.utils.tire_model`, camber 0); the LT-CAR curves are evaluated through the FMU
-(harness.fmu.ModelExchangeEvaluator, outputs mu_front_x/y and mu_rear_x/y), never re-implemented.
+(harness.fmi.ModelExchangeEvaluator, outputs mu_front_x/y and mu_rear_x/y), never re-implemented.
 
 Sign conventions of the comparison (the FMU's): kappa > 0 traction (commonroad's s = -kappa),
 slip angle beta of the NED wheel frame (commonroad's alpha = -beta), lateral force positive right
@@ -27,7 +27,7 @@ from typing import Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from harness.fmu import LoadedFmu, ModelEvaluationError, ModelExchangeEvaluator
+from harness.fmi import LoadedFmu, ModelEvaluationError, ModelExchangeEvaluator
 
 FITTED_DIR = Path(__file__).resolve().parent / "data" / "fitted"
 PRESET_NAME = "bmw320i"

@@ -3,8 +3,8 @@
 The tests load the FMU that `make test` (or `make fmu`) built at build/ltcar.fmu
 (or the file named by $LTCAR_FMU). They never build it themselves.
 
-`raw_instance` gives low-level fmpy instances (FMU2Slave / FMU2Model) with a
-logger that keeps every message, so that tests can assert what the FMU said.
+`raw_instance` gives low-level instances (harness.fmi.FmuInstance: the fmpy FMU2Slave /
+FMU2Model as `.f`) with a logger that keeps every message, so that tests can assert what the FMU said.
 """
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ from typing import Iterable
 
 import pytest
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Model, FMU2Slave
 
-from harness.fmu import LoadedFmu, _Logger, default_fmu_path
+from harness.fmi import FmuInstance, LoadedFmu, default_fmu_path
+from harness.fmi.instance import CO_SIMULATION, MODEL_EXCHANGE
 from harness.presets import load_preset
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -46,15 +46,13 @@ class RawInstance:
     """One FMU instance driven through fmpy's low-level classes, with its log."""
 
     def __init__(self, fmu: LoadedFmu, kind: str = "cs", name: str = "test", logging_on: bool = False):
-        md = fmu.model_description
-        cls = FMU2Slave if kind == "cs" else FMU2Model
-        ident = (md.coSimulation if kind == "cs" else md.modelExchange).modelIdentifier
         self.fmu = fmu
         self.kind = kind
         self.vr = fmu.vr
-        self.logger = _Logger()
-        self.f = cls(guid=md.guid, unzipDirectory=str(fmu.unzip_dir), modelIdentifier=ident, instanceName=name)
-        self.f.instantiate(callbacks=self.logger.callbacks, loggingOn=logging_on)
+        self.instance = FmuInstance(fmu, CO_SIMULATION if kind == "cs" else MODEL_EXCHANGE, name=name,
+                                    logging_on=logging_on)
+        self.logger = self.instance.logger
+        self.f = self.instance.fmu_object
 
     # -- values by name
     def set(self, **values: float) -> None:
@@ -101,7 +99,7 @@ class RawInstance:
 
     def free(self) -> None:
         if self.f is not None:
-            self.f.freeInstance()
+            self.instance.free()
             self.f = None
 
 

@@ -131,7 +131,7 @@ def reference_cases() -> list:
 
 def case_run_arguments(case) -> dict:
     """simulate() arguments that replay a case's inputs from its initial state with its car's parameters."""
-    from harness.commands.validate import car_for
+    from harness.validation import car_for
     car = car_for(case)
     table = np.zeros(len(case.inputs.time), dtype=[("time", float)] + [(n, float) for n in INPUTS])
     table["time"] = case.inputs.time

@@ -14,7 +14,7 @@ from harness import report as report_mod
 from harness.cli import main
 from harness.crosscheck import (CrossCheckError, VariableMismatchError, check_fmu_variables, read_case,
                                 read_options, read_table, read_thresholds, REF_COLUMNS)
-from harness.fmu import DEFAULT_FMU, LoadedFmu
+from harness.fmi import DEFAULT_FMU, LoadedFmu
 from harness.metrics import lateral_offset_from_path
 from harness.report import Report
 

@@ -27,7 +27,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from harness.fmu import ModelEvaluationError, ModelExchangeEvaluator, simulate_cosimulation
+from harness.fmi import ModelEvaluationError, ModelExchangeEvaluator
+
+from harness.cosim import simulate_cosimulation
 
 REPO = Path(__file__).resolve().parent.parent
 STATES = ["x", "y", "psi", "v_x", "v_y", "psi_dot"]
@@ -407,7 +409,7 @@ CHILD = textwrap.dedent("""
     import numpy as np
     sys.path.insert(0, {tests!r})
     from conftest import RawInstance
-    from harness.fmu import LoadedFmu
+    from harness.fmi import LoadedFmu
     from test_fmu_interface import _run
     fmu = LoadedFmu.load({fmu!r})
     inst = RawInstance(fmu, kind="cs", name="child")

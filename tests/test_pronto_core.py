@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.fmu import DEFAULT_FMU
+from harness.fmi import DEFAULT_FMU
 from harness.presets import resolve_car
 from harness.pronto import lq
 from harness.pronto.cost import LeastSquaresCost
@@ -51,10 +51,46 @@ def test_linear_quadratic_problem_converges_in_one_newton_step():
     np.testing.assert_allclose(res.traj.U[:, 0], u_opt, atol=1e-8)
 
 
-def test_lq_sweeps_c_and_numpy_agree(monkeypatch):
-    from harness.pronto import _kernels
-    if _kernels.load() is None:
-        pytest.skip("no C compiler")
+def _numpy_backward(Fz, W, q, r, PN, qN):
+    """The Riccati recursion of lq.backward, written independently in numpy (the test's reference)."""
+    n, nx, nz = Fz.shape
+    nu = nz - nx
+    G, g = np.zeros((n, nu, nx)), np.zeros((n, nu))
+    P, p = np.zeros((n + 1, nx, nx)), np.zeros((n + 1, nx))
+    P[n], p[n] = PN, qN
+    for k in range(n - 1, -1, -1):
+        A, B = Fz[k, :, :nx], Fz[k, :, nx:]
+        Hxx = W[k, :nx, :nx] + A.T @ P[k + 1] @ A
+        Huu = W[k, nx:, nx:] + B.T @ P[k + 1] @ B
+        Hux = W[k, nx:, :nx] + B.T @ P[k + 1] @ A
+        np.linalg.cholesky(Huu)   # raises where the input block is not positive definite
+        G[k] = np.linalg.solve(Huu, Hux)
+        g[k] = np.linalg.solve(Huu, r[k] + B.T @ p[k + 1])
+        P[k] = Hxx - Hux.T @ G[k]
+        p[k] = q[k] + A.T @ p[k + 1] - Hux.T @ g[k]
+    return G, g
+
+
+def _numpy_forward(Fz, G, g):
+    n, nx, nz = Fz.shape
+    Z, V = np.zeros((n + 1, nx)), np.zeros((n, nz - nx))
+    for k in range(n):
+        V[k] = -G[k] @ Z[k] - g[k]
+        Z[k + 1] = Fz[k, :, :nx] @ Z[k] + Fz[k, :, nx:] @ V[k]
+    return Z, V
+
+
+def _numpy_costate(Fz, K, q, r, qN):
+    n, nx, _ = Fz.shape
+    lam = np.zeros((n + 1, nx))
+    lam[n] = qN
+    for k in range(n - 1, -1, -1):
+        A, B = Fz[k, :, :nx], Fz[k, :, nx:]
+        lam[k] = A.T @ lam[k + 1] + q[k] - K[k].T @ (B.T @ lam[k + 1] + r[k])
+    return lam
+
+
+def test_lq_sweeps_of_the_c_kernel_match_numpy():
     rng = np.random.default_rng(3)
     n, nx, nu = 20, 4, 2
     Fz = rng.normal(0, 0.5, (n, nx, nx + nu)) + np.hstack([np.eye(nx), np.zeros((nx, nu))])
@@ -63,18 +99,24 @@ def test_lq_sweeps_c_and_numpy_agree(monkeypatch):
     q, r, qN, PN = rng.normal(size=(n, nx)), rng.normal(size=(n, nu)), rng.normal(size=nx), np.eye(nx)
     K = rng.normal(size=(n, nu, nx))
     c_sol = lq.backward(Fz, W, q, r, PN, qN)
-    c_z = lq.forward(Fz, c_sol)
-    c_lam = lq.costate(Fz, K, q, r, qN)
-    monkeypatch.setattr(_kernels, "_lib", None)
-    monkeypatch.setattr(_kernels, "_tried", True)
-    p_sol = lq.backward(Fz, W, q, r, PN, qN)
-    np.testing.assert_allclose(c_sol.G, p_sol.G, rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(c_z[1], lq.forward(Fz, p_sol)[1], rtol=1e-10, atol=1e-12)
-    np.testing.assert_allclose(c_lam, lq.costate(Fz, K, q, r, qN), rtol=1e-10, atol=1e-12)
+    G, g = _numpy_backward(Fz, W, q, r, PN, qN)
+    np.testing.assert_allclose(c_sol.G, G, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(c_sol.g, g, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(lq.forward(Fz, c_sol)[1], _numpy_forward(Fz, G, g)[1], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(lq.costate(Fz, K, q, r, qN), _numpy_costate(Fz, K, q, r, qN), rtol=1e-10,
+                               atol=1e-12)
     W_bad = W.copy()
     W_bad[7, nx:, nx:] = -50.0 * np.eye(nu)
     with pytest.raises(lq.NotPositiveDefinite):
         lq.backward(Fz, W_bad, q, r, PN, qN)
+
+
+def test_a_missing_kernel_is_an_error_naming_the_build_command(tmp_path, monkeypatch):
+    from harness import kernels
+    monkeypatch.setenv("LTCAR_KERNEL_DIR", str(tmp_path))
+    monkeypatch.setattr(kernels, "_loaded", {})
+    with pytest.raises(kernels.KernelError, match="make kernels"):
+        kernels.load_kernel("pronto_fmi_kernels")
 
 
 # ------------------------------------------------------------------------------- the vehicle
@@ -104,7 +146,7 @@ def sports_model():
 
 @needs_fmu
 def test_fmi_model_derivatives_match_finite_differences(sports_model):
-    from harness.fmu import ModelExchangeEvaluator
+    from harness.fmi import ModelExchangeEvaluator
     m = sports_model
     rng = np.random.default_rng(0)
     n = 12

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.fmu import DEFAULT_FMU
+from harness.fmi import DEFAULT_FMU
 
 pytestmark = pytest.mark.skipif(not DEFAULT_FMU.is_file(), reason="build the FMU with `make fmu`")
 
 
 @pytest.fixture(scope="module")
 def corner():
-    from harness.manoeuvres import Path, arc, clothoid, straight
-    return Path.from_segments([straight(60.0), clothoid(30.0, 0.0, 1 / 60.0), arc(60.0, angle_deg=60.0),
+    from harness.manoeuvres import RoadPath, arc, clothoid, straight
+    return RoadPath.from_segments([straight(60.0), clothoid(30.0, 0.0, 1 / 60.0), arc(60.0, angle_deg=60.0),
                                clothoid(30.0, 1 / 60.0, 0.0), straight(60.0)])
 
 
@@ -27,7 +27,7 @@ def solvers():
 
 def test_quasi_static_curve_is_an_equilibrium_where_the_path_is_a_circle(corner, solvers):
     from harness.exploration import quasi_static_curve
-    from harness.fmu import ModelExchangeEvaluator
+    from harness.fmi import ModelExchangeEvaluator
     from harness.manoeuvres import constant_speed
     from harness.presets import resolve_car
     c = quasi_static_curve("c", corner, constant_speed(corner, 20.0), 0.0, corner.length, 0.05, *solvers)
@@ -62,9 +62,9 @@ def last_corner():
     clothoids, between 150 m straights."""
     import math
 
-    from harness.manoeuvres import Path, Segment, straight
+    from harness.manoeuvres import RoadPath, Segment, straight
     R, lc = 50.0, 30.0
-    return Path.from_segments([straight(150.0), Segment(lc, 0.0, 1 / R), Segment(math.radians(100) * R - lc, 1 / R, 1 / R),
+    return RoadPath.from_segments([straight(150.0), Segment(lc, 0.0, 1 / R), Segment(math.radians(100) * R - lc, 1 / R, 1 / R),
                                Segment(lc, 1 / R, 0.0), straight(150.0)])
 
 
@@ -86,8 +86,8 @@ def test_constant_speed_continuation_reaches_25_m_s_through_the_last_corner(last
     Every step converges to a trajectory (dynamics residual) with Newton-like final iterations. Below
     the limit both follow the desired curve to centimetres; at 25 m/s the LT-CAR has to slow down in the
     corner and leave the path, and the bicycle model, without load transfer, follows more closely."""
-    from harness.commands.explore import REG_Q, REG_R, TRACK_Q, TRACK_R, input_weights
-    from harness.exploration import controlled_inputs, continuation, path_figures, quasi_static_curve
+    from harness.exploration_studies import REG_Q, REG_R, TRACK_Q, TRACK_R, input_weights
+    from harness.exploration import controlled_inputs, exploration_strategy, path_figures, quasi_static_curve
     from harness.manoeuvres import constant_speed
     from harness.presets import resolve_car
     from harness.pronto.fmi_model import FmiModel
@@ -106,7 +106,7 @@ def test_constant_speed_continuation_reaches_25_m_s_through_the_last_corner(last
     for variant in ("lt_car", "bicycle"):
         model = FmiModel(parameters={**car.parameters, "variant": variant}, inputs=names)
         try:
-            steps = continuation(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), reg, ProntoOptions(tol=1e-10, max_iter=40))
+            steps = exploration_strategy(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), reg, ProntoOptions(tol=1e-10, max_iter=40))
         finally:
             model.close()
         assert len(steps) == 4 and all(s.result.converged for s in steps), [s.result.status for s in steps]
@@ -135,9 +135,9 @@ def test_chicane_continuation_reaches_100_percent():
     v_x and 0.2 m/s in v_y (the paper: 0.2 m, 0.36 m/s and 0.22 m/s against Adams) and reproduces the
     load transfer (correlation of the axle loads). The initial trajectory of the first step is 12 cm off
     the path and 0.23 m/s off in v_x."""
-    from harness.commands.explore import CHICANE_Q, CHICANE_R, DEFAULT_INPUTS, REG_Q, REG_R, input_weights
+    from harness.exploration_studies import CHICANE_Q, CHICANE_R, DEFAULT_INPUTS, REG_Q, REG_R, input_weights
     from harness.crosscheck import REFERENCE_DIR, read_case
-    from harness.exploration import controlled_inputs, continuation, reference_curve, reference_errors
+    from harness.exploration import controlled_inputs, exploration_strategy, reference_curve, reference_errors
     from harness.presets import resolve_car
     from harness.pronto.fmi_model import FmiModel
     from harness.pronto.regulator import RegulatorWeights
@@ -151,7 +151,7 @@ def test_chicane_continuation_reaches_100_percent():
     names = controlled_inputs(car.driven_axle, DEFAULT_INPUTS["chicane"])
     model = FmiModel(parameters=car.parameters, inputs=names)
     try:
-        steps = continuation(model, curves, lambda c: (CHICANE_Q, input_weights(CHICANE_R, names, car.driven_axle),
+        steps = exploration_strategy(model, curves, lambda c: (CHICANE_Q, input_weights(CHICANE_R, names, car.driven_axle),
                                                        CHICANE_Q),
                              RegulatorWeights(REG_Q, input_weights(REG_R, names, car.driven_axle)),
                              ProntoOptions(tol=1e-10, max_iter=40))
@@ -183,7 +183,7 @@ def test_explore_command_writes_its_outputs(tmp_path):
     import json
 
     from harness.cli import main
-    from harness.commands.explore import report_section
+    from harness.exploration_report import report_section
     out = tmp_path / "track"
     rc = main(["explore", "track", "--speeds", "20:21:1", "--dt", "0.2", "--variants", "lt_car", "--out", str(out)])
     s = json.loads((out / "summary.json").read_text())

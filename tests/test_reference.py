@@ -21,7 +21,7 @@ SHORT_CASE = "dlc_080"
 # ------------------------------------------------------------------------------------------ paths
 
 def test_straight_path_projection_sign_and_station():
-    path = M.Path.from_segments([M.straight(100.0)])  # heading north from the origin
+    path = M.RoadPath.from_segments([M.straight(100.0)])  # heading north from the origin
     s, e = path.project(10.0, 2.0)     # 2 m east = to the right of a north-bound path
     assert s == pytest.approx(10.0, abs=1e-9)
     assert e == pytest.approx(2.0, abs=1e-9)
@@ -33,7 +33,7 @@ def test_straight_path_projection_sign_and_station():
 
 def test_right_hand_arc_geometry():
     R = 50.0
-    path = M.Path.from_segments([M.arc(R, angle_deg=90.0)], ds=0.01)
+    path = M.RoadPath.from_segments([M.arc(R, angle_deg=90.0)], ds=0.01)
     # a right-hand quarter circle from the origin heading north ends at (R, R) heading east
     assert path.x[-1] == pytest.approx(R, abs=1e-3) and path.y[-1] == pytest.approx(R, abs=1e-3)
     assert path.psi[-1] == pytest.approx(math.pi / 2, abs=1e-9)
@@ -105,7 +105,7 @@ def test_chicane_family_and_case_names():
 # ------------------------------------------------------------------------------------------ driver
 
 def test_driver_steers_towards_the_path_and_tracks_speed():
-    path = M.Path.from_segments([M.straight(200.0)])
+    path = M.RoadPath.from_segments([M.straight(200.0)])
     speed = M.constant_speed(path, 20.0)
     d = Driver(path, speed, DriverGains())
     # right of the path (positive offset) -> steer left (negative delta), and vice versa
@@ -126,7 +126,7 @@ def test_driver_steers_towards_the_path_and_tracks_speed():
 
 def test_driver_feedforward_on_a_right_hand_arc():
     R = 80.0
-    path = M.Path.from_segments([M.arc(R, angle_deg=180.0)])
+    path = M.RoadPath.from_segments([M.arc(R, angle_deg=180.0)])
     d = Driver(path, M.constant_speed(path, 10.0), DriverGains(wheelbase=2.5))
     x, y = path.position_at(50.0)
     delta = d.steering_demand(0.0, float(x), float(y), float(path.heading_at(50.0)), 10.0)
@@ -261,7 +261,7 @@ def test_reference_command_rejects_bad_names(capsys):
 
 def test_fitted_preset_resolves_and_matches_the_reference_tire(fmu):
     from harness import tire_fit
-    from harness.fmu import ModelExchangeEvaluator
+    from harness.fmi import ModelExchangeEvaluator
     from harness.presets import resolve_car
     car = resolve_car("bmw320i")
     assert car.driven_axle == "rear"

@@ -5,7 +5,8 @@ import argparse
 
 import numpy as np
 
-from harness.fmu import INPUT_NAMES, STATE_NAMES, simulate_cosimulation
+from harness.cosim import simulate_cosimulation
+from harness.fmi import INPUT_NAMES, STATE_NAMES
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -2,13 +2,13 @@
 
 Problem: min sum_k q_k.z_k + r_k.v_k + 1/2 [z_k; v_k]^T W_k [z_k; v_k] + qN.z_N + 1/2 z_N^T PN z_N
 subject to z_{k+1} = A_k z_k + B_k v_k, z_0 = 0, with Fz_k = [A_k B_k].
-The C kernels do the sweeps when available; the numpy code below is the same algorithm.
+The sweeps run in the C kernel (_fmi_kernels.c); tests/test_pronto_core.py checks them against a
+numpy implementation of the same recursions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import ctypes
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,47 +45,15 @@ def backward(Fz: np.ndarray, W: np.ndarray, q: np.ndarray, r: np.ndarray,
     nu = nz - nx
     G = np.zeros((n, nu, nx)); g = np.zeros((n, nu))
     P = np.zeros((n + 1, nx, nx)); p = np.zeros((n + 1, nx))
-    lib = _kernels.load()
-    if lib is not None:
-        Fz, W, q, r, PN, qN = map(_c, (Fz, W, q, r, PN, qN))
-        mode = np.zeros(n, dtype=np.intc)
-        W1c = _c(W1) if W1 is not None else None
-        rc = lib.pk_lq_backward2(nx, nu, n, ptr(Fz), ptr(W), ptr(W1c) if W1c is not None else None, ptr(q),
-                                 ptr(r), ptr(PN), ptr(qN), ptr(P), ptr(p), ptr(G), ptr(g),
-                                 mode.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
-        if rc:
-            raise NotPositiveDefinite(rc - 1)
-        return LqSolution(G, g, P, p, mode.astype(bool) if W1 is not None else None)
-    P[n] = PN; p[n] = qN
-    replaced = np.zeros(n, bool)
-
-    def stage(k, Wk):
-        A, B = Fz[k, :, :nx], Fz[k, :, nx:]
-        PA, PB = P[k + 1] @ A, P[k + 1] @ B
-        Hxx = Wk[:nx, :nx] + A.T @ PA
-        Huu = Wk[nx:, nx:] + B.T @ PB
-        Hux = Wk[nx:, :nx] + B.T @ PA
-        gx = q[k] + A.T @ p[k + 1]
-        gu = r[k] + B.T @ p[k + 1]
-        try:
-            L = np.linalg.cholesky(0.5 * (Huu + Huu.T))
-        except np.linalg.LinAlgError:
-            return False
-        sol = np.linalg.solve(L.T, np.linalg.solve(L, np.column_stack([Hux, gu])))
-        G[k], g[k] = sol[:, :nx], sol[:, nx]
-        Pk = Hxx - Hux.T @ G[k]
-        P[k] = 0.5 * (Pk + Pk.T)
-        p[k] = gx - Hux.T @ g[k]
-        return True
-
-    for k in range(n - 1, -1, -1):
-        ok = stage(k, W[k])
-        if not ok and W1 is not None:
-            replaced[k] = True
-            ok = stage(k, W1[k])
-        if not ok or not (np.all(np.isfinite(P[k])) and np.all(np.isfinite(p[k]))):
-            raise NotPositiveDefinite(k)
-    return LqSolution(G, g, P, p, replaced if W1 is not None else None)
+    Fz, W, q, r, PN, qN = map(_c, (Fz, W, q, r, PN, qN))
+    mode = np.zeros(n, dtype=np.intc)
+    W1c = _c(W1) if W1 is not None else None
+    rc = _kernels.load().pk_lq_backward2(nx, nu, n, ptr(Fz), ptr(W), ptr(W1c) if W1c is not None else None,
+                                         ptr(q), ptr(r), ptr(PN), ptr(qN), ptr(P), ptr(p), ptr(G), ptr(g),
+                                         mode.ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+    if rc:
+        raise NotPositiveDefinite(rc - 1)
+    return LqSolution(G, g, P, p, mode.astype(bool) if W1 is not None else None)
 
 
 def forward(Fz: np.ndarray, sol: LqSolution) -> tuple[np.ndarray, np.ndarray]:
@@ -93,14 +61,8 @@ def forward(Fz: np.ndarray, sol: LqSolution) -> tuple[np.ndarray, np.ndarray]:
     n, nx, nz = Fz.shape
     nu = nz - nx
     Z = np.zeros((n + 1, nx)); V = np.zeros((n, nu))
-    lib = _kernels.load()
-    if lib is not None:
-        Fz, G, g = _c(Fz), _c(sol.G), _c(sol.g)
-        lib.pk_lq_forward(nx, nu, n, ptr(Fz), ptr(G), ptr(g), ptr(Z), ptr(V))
-        return Z, V
-    for k in range(n):
-        V[k] = -sol.G[k] @ Z[k] - sol.g[k]
-        Z[k + 1] = Fz[k, :, :nx] @ Z[k] + Fz[k, :, nx:] @ V[k]
+    Fz, G, g = _c(Fz), _c(sol.G), _c(sol.g)
+    _kernels.load().pk_lq_forward(nx, nu, n, ptr(Fz), ptr(G), ptr(g), ptr(Z), ptr(V))
     return Z, V
 
 
@@ -111,14 +73,6 @@ def costate(Fz: np.ndarray, K: np.ndarray, q: np.ndarray, r: np.ndarray, qN: np.
     n, nx, nz = Fz.shape
     nu = nz - nx
     Lam = np.zeros((n + 1, nx))
-    lib = _kernels.load()
-    if lib is not None:
-        Fz, K, q, r, qN = map(_c, (Fz, K, q, r, qN))
-        lib.pk_costate(nx, nu, n, ptr(Fz), ptr(K), ptr(q), ptr(r), ptr(qN), ptr(Lam))
-        return Lam
-    Lam[n] = qN
-    for k in range(n - 1, -1, -1):
-        A, B = Fz[k, :, :nx], Fz[k, :, nx:]
-        bl = B.T @ Lam[k + 1] + r[k]
-        Lam[k] = A.T @ Lam[k + 1] + q[k] - K[k].T @ bl
+    Fz, K, q, r, qN = map(_c, (Fz, K, q, r, qN))
+    _kernels.load().pk_costate(nx, nu, n, ptr(Fz), ptr(K), ptr(q), ptr(r), ptr(qN), ptr(Lam))
     return Lam

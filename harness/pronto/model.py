@@ -13,7 +13,7 @@ from typing import Callable
 
 import numpy as np
 
-from harness.fmu import ModelEvaluationError
+from harness.fmi import ModelEvaluationError
 
 __all__ = ["DiscreteModel", "VectorizedModel", "ModelEvaluationError"]
 

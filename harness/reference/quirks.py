@@ -65,7 +65,7 @@ def past_lift_off(radius: float = 50.0) -> dict:
 
 def wheel_lock(brake: float = 3.0, radius: float = 250.0, speed: float = 150 / 3.6) -> dict:
     """Constant speed onto an arc, then a constant brake demand from 150 m into the arc."""
-    path = M.Path.from_segments([M.straight(100.0), M.clothoid(60.0, 0.0, 1.0 / radius),
+    path = M.RoadPath.from_segments([M.straight(100.0), M.clothoid(60.0, 0.0, 1.0 / radius),
                                  M.Segment(400.0, 1.0 / radius, 1.0 / radius)])
     s_brake = 160.0 + 150.0
     v = np.where(path.s < s_brake, speed, np.sqrt(np.maximum(speed**2 - 2 * brake * (path.s - s_brake), 1.0)))
@@ -91,7 +91,7 @@ def wheel_lock(brake: float = 3.0, radius: float = 250.0, speed: float = 150 / 3
 def label_mirroring() -> dict:
     out = {}
     for name, R in (("right_turn", 60.0), ("left_turn", -60.0)):
-        path = M.Path.from_segments([M.straight(20.0), M.clothoid(30.0, 0.0, 1.0 / R), M.Segment(150.0, 1.0 / R, 1.0 / R)])
+        path = M.RoadPath.from_segments([M.straight(20.0), M.clothoid(30.0, 0.0, 1.0 / R), M.Segment(150.0, 1.0 / R, 1.0 / R)])
         m = M.Manoeuvre(name=name, title=name, path=path, speed=M.constant_speed(path, 15.0), s_stop=190.0,
                         sample_rate=20.0)
         run = mb.simulate(m)
