@@ -20,7 +20,7 @@ SO        := $(STAGE)/binaries/linux64/ltcar.so
 FMU       := build/ltcar.fmu
 ASAN_SO   := build/asan/ltcar.so
 
-.PHONY: all venv fmu fmu3 asan test test-c demo bench reference clean
+.PHONY: all venv fmu fmu3 asan kernels test test-c demo bench reference clean
 
 all: fmu
 
@@ -100,7 +100,14 @@ test-c: build/asan/fmi_call_test build/fmi_thread_test
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --restore build/asan/xproc_state.bin
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml
 
-test: $(FMU) $(FMU3) test-c
+# C kernels of the harness: harness/<name>.c -> harness/_lib/<name>.so (loaded with ctypes)
+KERNELS := harness/_lib/fmi_replay.so
+kernels: $(KERNELS)
+harness/_lib/%.so: harness/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -shared $< -o $@
+
+test: $(FMU) $(FMU3) test-c kernels
 	$(VPY) -m pytest -q
 
 demo: $(FMU)
@@ -122,4 +129,4 @@ reference: $(FMU)
 	$(VPY) -m harness fit-tires
 
 clean:
-	rm -rf build out
+	rm -rf build out harness/_lib

@@ -198,11 +198,14 @@ class CoSimulator:
     # -- runs
     def open_loop(self, time: np.ndarray, inputs: np.ndarray, x0: Sequence[float],
                   parameters: Mapping[str, float | int | str] | None = None,
-                  interpolate: bool = True, progress: Callable[[int], None] | None = None) -> Trace:
+                  interpolate: bool = True, progress: Callable[[int], None] | None = None,
+                  use_c: bool = True) -> Trace:
         """Replays inputs (len(time), 3) given at the communication points.
 
         interpolate: the FMU sees the inputs linearly interpolated between communication points
         (fmi2SetRealInputDerivatives, when the FMU can interpolate inputs); otherwise each is held.
+        use_c: the loop runs in C (harness/fmi_replay.c: the same FMI calls, bitwise the same results);
+        the Python loop below when False or when the kernel cannot drive this FMU.
         """
         time = np.asarray(time, dtype=float)
         inputs = np.ascontiguousarray(inputs, dtype=float)
@@ -213,6 +216,10 @@ class CoSimulator:
         interpolate = interpolate and self.can_interpolate
         out = np.full((len(time), self._n_out), np.nan)
         self._start(parameters or {}, x0, inputs[0], time[0], time[-1])
+        if use_c and self._replay_kernel(interpolate) is not None:
+            last = self._open_loop_c(time, inputs, out, interpolate, progress)
+            failure = None if last == len(time) - 1 else self._stopped_at(time[last])
+            return self._trace(time, out, inputs, last, "open_loop", failure, progress)
         failure = None
         last = 0
         try:
@@ -236,6 +243,35 @@ class CoSimulator:
         except FMICallException:
             failure = self._stopped_at(time[last])
         return self._trace(time, out, inputs, last, "open_loop", failure, progress)
+
+    def _replay_kernel(self, interpolate: bool):
+        """The C replay loop for this FMU, or None when it cannot drive it (then fmpy's loop runs);
+        KernelError when the kernel itself is not built."""
+        from harness import fmi_replay_kernel as frk
+        if frk.unsupported_reason(self._slave, interpolate) is not None:
+            return None
+        if getattr(self, "_kernel", None) is None:
+            self._kernel = frk.ReplayKernel(self._slave, list(self._in_vr), list(self._out_vr))
+        return self._kernel
+
+    def _open_loop_c(self, time: np.ndarray, inputs: np.ndarray, out: np.ndarray, interpolate: bool,
+                     progress: Callable[[int], None] | None) -> int:
+        """The open-loop replay in C; with a progress callback in chunks of 4096 steps, ticking the same
+        64-step blocks as the Python loop. Returns the index of the last sampled point."""
+        n = len(time)
+        chunk = n - 1 if progress is None else 4096
+        k0, done = 0, 0
+        while True:
+            k1 = min(k0 + chunk, n - 1)
+            last, refused = self._kernel.run(time[k0:k1 + 1], inputs[k0:k1 + 1], out[k0:k1 + 1], interpolate,
+                                             sample_first=k0 == 0)
+            last += k0
+            if progress is not None and last // 64 > done:
+                progress(64 * (last // 64 - done))
+                done = last // 64
+            if refused is not None or last == n - 1:
+                return last
+            k0 = k1
 
     def closed_loop(self, time: np.ndarray, x0: Sequence[float], controller: Controller,
                     parameters: Mapping[str, float | int | str] | None = None,
