@@ -110,7 +110,7 @@ harness/_lib/%.so: harness/%.c
 test: $(FMU) $(FMU3) test-c kernels
 	$(VPY) -m pytest -q
 
-demo: $(FMU)
+demo: $(FMU) kernels
 	$(VPY) -m harness demo --out out/demo
 
 # C micro-benchmark: the model compiled from the same sources, and the FMU binary called from C
@@ -120,7 +120,7 @@ $(BENCH_C): benchmarks/bench_derivative.c fmu_src/ltcar_model.c $(MODEL_HDR) $(G
 	$(CC) $(filter-out -fPIC -fvisibility=hidden,$(CFLAGS)) -I$(FMPY_C) -Ibuild/generated -Ifmu_src \
 	  benchmarks/bench_derivative.c fmu_src/ltcar_model.c -o $@ -ldl -lm
 
-bench: $(FMU) $(BENCH_C)
+bench: $(FMU) $(BENCH_C) kernels
 	$(VPY) benchmarks/bench_fmu.py --c-bench $(BENCH_C)
 
 # regenerate every reference trace (commonroad MB + driver) and refit the matching LT-CAR car
