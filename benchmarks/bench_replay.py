@@ -42,14 +42,21 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repetitions", type=int, default=3, help="runs per case and path; the best counts (default 3)")
     ap.add_argument("--step", type=float, default=0.01, help="communication step in s (default 0.01)")
+    ap.add_argument("--progress", action="store_true",
+                    help="pass a progress callback (a counter), as `harness validate` does; the C loop then runs in chunks")
     ap.add_argument("--fmu", default=str(DEFAULT_FMU), help=f"the FMU (default {DEFAULT_FMU})")
     args = ap.parse_args(argv)
     if args.repetitions < 1 or not args.step > 0:
         ap.error("--repetitions must be >= 1 and --step positive")
 
     cases = load_cases()
+    ticks = [0]
+
+    def count(k: int) -> None:
+        ticks[0] += k
+    progress = count if args.progress else None
     print(f"open-loop replay, {len(cases)} reference cases, step {args.step * 1e3:g} ms, best of "
-          f"{args.repetitions}; {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"{args.repetitions}{', with a progress callback' if progress else ''}; {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     head = f"{'case':<15} {'steps':>6} {'sim s':>7} | {'fmpy wall':>9} {'cpu':>7} {'x rt':>6} | " \
            f"{'C wall':>8} {'cpu':>7} {'x rt':>6} | {'ratio':>5}"
@@ -66,7 +73,8 @@ def main(argv=None) -> int:
             traces = {}
             for _ in range(args.repetitions):
                 for use_c in (False, True):
-                    w, c, tr = timed(lambda: sim.open_loop(grid, u, x0, p, interpolate=True, use_c=use_c))
+                    w, c, tr = timed(lambda: sim.open_loop(grid, u, x0, p, interpolate=True, use_c=use_c,
+                                                          progress=progress))
                     best[use_c] = [min(best[use_c][0], w), min(best[use_c][1], c)]
                     traces[use_c] = tr
             py, cc = traces[False], traces[True]

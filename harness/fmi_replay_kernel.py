@@ -86,6 +86,8 @@ def unsupported_reason(slave: object, interpolate: bool) -> str | None:
         return f"not an FMI 2.0 Co-Simulation slave ({type(slave).__name__})"
     if getattr(slave, "component", None) is None:
         return "the FMU is not instantiated"
+    if getattr(slave, "fmiCallLogger", None) is not None:
+        return "fmpy logs the FMI calls of this instance (the C loop would bypass its call logger)"
     needed = REQUIRED_FUNCTIONS + ((INTERPOLATION_FUNCTION,) if interpolate else ())
     missing = [n for n in needed if _address(slave.dll, n) is None]
     if missing:

@@ -119,6 +119,10 @@ def test_missing_kernel_is_an_error(sim, monkeypatch, tmp_path):
 
 def test_fmpy_fallback_for_an_fmu_the_kernel_cannot_drive(sim, monkeypatch):
     assert "not an FMI 2.0 Co-Simulation slave" in frk.unsupported_reason(object(), False)
+    assert frk.unsupported_reason(sim._slave, True) is None
+    monkeypatch.setattr(sim._slave, "fmiCallLogger", print)
+    assert "call logger" in frk.unsupported_reason(sim._slave, True)
+    monkeypatch.setattr(sim._slave, "fmiCallLogger", None)
     grid = communication_grid(0.0, 1.0)
     u = np.column_stack([0.01 * grid, np.zeros_like(grid), np.zeros_like(grid)])
     ref = sim.open_loop(grid, u, [0, 0, 0, 20.0, 0, 0], use_c=False)
