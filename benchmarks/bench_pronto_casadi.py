@@ -56,7 +56,7 @@ def _pure(d, c, B, e, s):
 
 
 def _loss(c, r1, r2, s, o):
-    return ca.cos(c * ca.atan(s * r1 / ca.sqrt(1 + r2**2 * o**2)))   # standard form (PAPER-NOTES 11)
+    return ca.cos(c * ca.atan(s * r1 / ca.sqrt(1 + r2**2 * o**2)))   # standard form (docs/paper-errata.md E10)
 
 
 def _tire(p, side, kappa, beta):

@@ -2,7 +2,7 @@
 
 Everything here is read off slices computed through the FMU (harness.manifold); nothing is
 hard-coded. The claims of Section III are stated as the paper makes them and then checked against
-what the model gives with the paper's own parameters (see PAPER-NOTES item 13): a claim that does
+what the model gives with the paper's own parameters (docs/paper-errata.md E18, E19): a claim that does
 not reproduce is reported as such, in plain words.
 """
 from __future__ import annotations
@@ -70,7 +70,7 @@ def _stiffness_note(p: dict) -> str:
     k = (1.0 / cf - 1.0 / cr) / p["g"]
     return (f"Cornering stiffness per unit load d_y c_y b_y: front {cf:.2f}, rear {cr:.2f}; with stiffness "
             f"proportional to load the linear-limit K_us = (1/g)(1/C_f - 1/C_r) = {k:+.5f} rad/(m/s^2) "
-            f"({'oversteering' if k < 0 else 'understeering'}) whatever the mass distribution (PAPER-NOTES item 13)")
+            f"({'oversteering' if k < 0 else 'understeering'}) whatever the mass distribution (docs/paper-errata.md E18)")
 
 
 def _same_k0_note(k: dict, ksal: dict) -> str:
@@ -204,7 +204,7 @@ def check_claims(slices: Sequence[Slice], sensitivity: Sequence[Slice] = (),
             "Corollary 2.6: for the Appendix A parameters the extended mass matrix is invertible",
             f"smallest det along all traced curves: {min(dets):.4g} (> 0)", min(dets) > 0))
 
-    # 9. loss-function form (PAPER-NOTES item 11)
+    # 9. loss-function form (docs/paper-errata.md E10)
     if printed_loss:
         rows, changes = [], {}
         for p in printed_loss:
@@ -216,7 +216,7 @@ def check_claims(slices: Sequence[Slice], sensitivity: Sequence[Slice] = (),
                 changes.setdefault(p.spec.car, []).append(p.fold_a_lat / std[0].fold_a_lat - 1.0)
         sal_change = min(changes.get("saloon", [float("nan")]))
         claims.append(Claim("loss_function_form",
-                            "(PAPER-NOTES 11, not the paper) the printed loss function changes the front-wheel-drive "
+                            "(docs/paper-errata.md E10, not the paper) the printed loss function changes the front-wheel-drive "
                             "saloon's lateral limit a lot",
                             f"saloon fold at least {100 * sal_change:+.0f} % with the printed form; " + "; ".join(rows),
                             (sal_change > 0.1) if "saloon" in changes else None, {"relative_change": changes}))

@@ -146,7 +146,7 @@ def test_paper_claims_as_the_model_gives_them(slices, lt2, sensitivity):
     claims = {c.key: c for c in check_claims(allsl, sensitivity)}
     # reproduces: the linear region is close to LT2-CAR
     assert claims["linear_region_close_to_lt2"].reproduces is True
-    # does NOT reproduce (PAPER-NOTES 13): both cars oversteer in the linear region at every speed
+    # does NOT reproduce (docs/paper-errata.md E18): both cars oversteer in the linear region at every speed
     for (c, v), s in slices.items():
         k = understeer_gradient(s)
         assert k["k_us_0"] < 0 and k["k_us_fit"] < 0, (c, v, k)

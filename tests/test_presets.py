@@ -2,7 +2,7 @@
 
 The numbers below are typed from the paper's Appendix A (tire table, the
 saloon and sports car mass data, the Adams MDI_Demo_Vehicle block), not copied
-from the data file. g is not in the paper: 9.81 m/s^2 (PAPER-NOTES).
+from the data file. g is not in the paper: 9.81 m/s^2 (docs/paper-errata.md E15).
 """
 from __future__ import annotations
 
