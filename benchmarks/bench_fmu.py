@@ -26,12 +26,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
 
 REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from fmpy import extract, read_model_description, simulate_fmu  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 STATES = ["x", "y", "psi", "v_x", "v_y", "psi_dot"]
 INPUTS = ["delta", "kappa_front", "kappa_rear"]

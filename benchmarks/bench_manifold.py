@@ -27,7 +27,7 @@ def naive_sweep(problem, a_max: float, step: float) -> dict:
     reached, points, calls = 0.0, 0, 0
     failure = f"grid end a_lat = {a_max:g}"
     for a in np.arange(step, a_max + 0.5 * step, step):
-        def f(y):
+        def f(y, a=a):
             return problem.residual(np.array([a, *y]))
         try:
             sol, info, ier, msg = fsolve(f, guess, full_output=True, xtol=1e-13)
@@ -59,7 +59,7 @@ def main() -> int:
     car = resolve_car(args.car)
     spec = SliceSpec(car=args.car, parameters=car.parameters, driven_axle=car.driven_axle, v=args.speed)
     _loaded_fmu(None)          # extract the FMU once, outside the timings
-    import scipy.optimize      # noqa: F401 - import time outside the timings as well
+    import scipy.optimize  # noqa: F401 - import time outside the timings as well
 
     times, sl = [], None
     for _ in range(args.repeat):

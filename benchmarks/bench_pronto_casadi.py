@@ -25,28 +25,22 @@ against the FMU's derivatives and Jacobians at many random points (the FMU stays
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
+import casadi as ca
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import casadi as ca  # noqa: E402
-
-from harness.exploration import INPUTS, controlled_inputs, input_columns, quasi_static_curve  # noqa: E402
-from harness.fmi import ModelExchangeEvaluator  # noqa: E402
-from harness.manoeuvres import chicane  # noqa: E402
-from harness.presets import resolve_car  # noqa: E402
-from harness.pronto.cost import LeastSquaresCost  # noqa: E402
-from harness.pronto.fmi_model import FmiModel  # noqa: E402
-from harness.pronto.projection import Trajectory, project  # noqa: E402
-from harness.pronto.regulator import RegulatorWeights, lqr_gains  # noqa: E402
-from harness.pronto.solver import ProntoOptions, pronto  # noqa: E402
-from harness.quasi_static import QuasiStaticSolver  # noqa: E402
-
-from harness.exploration_studies import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights  # noqa: E402
+from harness.exploration import INPUTS, controlled_inputs, input_columns, quasi_static_curve
+from harness.exploration_studies import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights
+from harness.fmi import ModelExchangeEvaluator
+from harness.manoeuvres import chicane
+from harness.presets import resolve_car
+from harness.pronto.cost import LeastSquaresCost
+from harness.pronto.fmi_model import FmiModel
+from harness.pronto.projection import Trajectory, project
+from harness.pronto.regulator import RegulatorWeights, lqr_gains
+from harness.pronto.solver import ProntoOptions, pronto
+from harness.quasi_static import QuasiStaticSolver
 
 
 # ------------------------------------------------------------- the model in CasADi symbols
@@ -60,7 +54,8 @@ def _loss(c, r1, r2, s, o):
 
 
 def _tire(p, side, kappa, beta):
-    g = lambda n: p[f"{n}_{side}"]  # noqa: E731
+    def g(n):
+        return p[f"{n}_{side}"]
     fx0 = _pure(g("d_x"), g("c_x"), g("b_x"), g("e_x"), kappa)
     fy0 = _pure(g("d_y"), g("c_y"), g("b_y"), g("e_y"), beta)
     gx = _loss(g("c_xbeta"), g("r_bx1"), g("r_bx2"), beta, kappa)
@@ -86,11 +81,20 @@ def casadi_dynamics(p: dict) -> ca.Function:
     mufxb = mufx * cd - mufy * sd
     mufyb = mufx * sd + mufy * cd
     A = ca.SX.zeros(5, 5)
-    A[0, 0] = m; A[0, 3] = mufxb; A[0, 4] = murx
-    A[1, 1] = m; A[1, 2] = m * b; A[1, 3] = mufyb; A[1, 4] = mury
-    A[2, 1] = m * b; A[2, 2] = Izz + m * b * b; A[2, 3] = L * mufyb
-    A[3, 3] = -1; A[3, 4] = -1
-    A[4, 0] = -m * h; A[4, 3] = L
+    A[0, 0] = m
+    A[0, 3] = mufxb
+    A[0, 4] = murx
+    A[1, 1] = m
+    A[1, 2] = m * b
+    A[1, 3] = mufyb
+    A[1, 4] = mury
+    A[2, 1] = m * b
+    A[2, 2] = Izz + m * b * b
+    A[2, 3] = L * mufyb
+    A[3, 3] = -1
+    A[3, 4] = -1
+    A[4, 0] = -m * h
+    A[4, 3] = L
     rhs = ca.vertcat(m * b * r**2 + m * vy * r, -m * vx * r, -m * b * vx * r, m * grav,
                      -((Ixz + m * h * b) * r**2 + m * h * vy * r + m * grav * b))
     z = ca.solve(A, rhs)
@@ -128,8 +132,12 @@ def check_against_fmu(f: ca.Function, params: dict, n: int = 2000) -> tuple[floa
 
 
 def rk4(f: ca.Function, hstep: float) -> ca.Function:
-    x = ca.SX.sym("x", 6); u = ca.SX.sym("u", f.size1_in(1))
-    k1 = f(x, u); k2 = f(x + hstep / 2 * k1, u); k3 = f(x + hstep / 2 * k2, u); k4 = f(x + hstep * k3, u)
+    x = ca.SX.sym("x", 6)
+    u = ca.SX.sym("u", f.size1_in(1))
+    k1 = f(x, u)
+    k2 = f(x + hstep / 2 * k1, u)
+    k3 = f(x + hstep / 2 * k2, u)
+    k4 = f(x + hstep * k3, u)
     return ca.Function("F", [x, u], [x + hstep / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
 
 
@@ -156,9 +164,11 @@ def solve_ipopt(f, cost: LeastSquaresCost, x0, init: Trajectory, tol: float, u_l
                         "ipopt.max_iter": 500})
     t_build = time.perf_counter() - t_build
     w0 = np.concatenate([init.X.T.ravel(order="F"), init.U.T.ravel(order="F")])
-    lbx = np.full(len(w0), -np.inf); ubx = np.full(len(w0), np.inf)
+    lbx = np.full(len(w0), -np.inf)
+    ubx = np.full(len(w0), np.inf)
     if u_lo is not None:
-        lbx[6 * (n + 1):] = np.tile(u_lo, n); ubx[6 * (n + 1):] = np.tile(u_hi, n)
+        lbx[6 * (n + 1):] = np.tile(u_lo, n)
+        ubx[6 * (n + 1):] = np.tile(u_hi, n)
     t0 = time.perf_counter()
     sol = solver(x0=w0, lbg=0, ubg=0, lbx=lbx, ubx=ubx)
     t_solve = time.perf_counter() - t0

@@ -17,17 +17,13 @@ import os
 import platform
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(REPO))
-
-from harness.validation import car_for  # noqa: E402
-from harness.cosim import CoSimulator, case_grid, resample_inputs  # noqa: E402
-from harness.crosscheck import REFERENCE_DIR, load_cases  # noqa: E402
-from harness.fmi import DEFAULT_FMU, LoadedFmu  # noqa: E402
+from harness.cosim import CoSimulator, case_grid, resample_inputs
+from harness.crosscheck import load_cases
+from harness.fmi import DEFAULT_FMU, LoadedFmu
+from harness.validation import car_for
 
 GOAL = 1000.0
 
@@ -56,7 +52,8 @@ def main(argv=None) -> int:
         ticks[0] += k
     progress = count if args.progress else None
     print(f"open-loop replay, {len(cases)} reference cases, step {args.step * 1e3:g} ms, best of "
-          f"{args.repetitions}{', with a progress callback' if progress else ''}; {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"{args.repetitions}{', with a progress callback' if progress else ''}; "
+          f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"Python {platform.python_version()}")
     head = f"{'case':<15} {'steps':>6} {'sim s':>7} | {'fmpy wall':>9} {'cpu':>7} {'x rt':>6} | " \
            f"{'C wall':>8} {'cpu':>7} {'x rt':>6} | {'ratio':>5}"
@@ -73,8 +70,8 @@ def main(argv=None) -> int:
             traces = {}
             for _ in range(args.repetitions):
                 for use_c in (False, True):
-                    w, c, tr = timed(lambda: sim.open_loop(grid, u, x0, p, interpolate=True, use_c=use_c,
-                                                          progress=progress))
+                    w, c, tr = timed(lambda grid=grid, u=u, x0=x0, p=p, use_c=use_c: sim.open_loop(
+                        grid, u, x0, p, interpolate=True, use_c=use_c, progress=progress))
                     best[use_c] = [min(best[use_c][0], w), min(best[use_c][1], c)]
                     traces[use_c] = tr
             py, cc = traces[False], traces[True]

@@ -5,8 +5,9 @@
   chi_d - beta_qs, v_x, v_y, v_d sigma_d), u_qs the equilibrium inputs; beyond the fold, the
   LT2-CAR quasi-static point instead (it always exists).
 - `reference_curve`: a reference trace (the chicane's "Adams" stand-in) as desired curve, inputs 0.
-- `exploration_strategy`: Algorithm 3 (embedding and continuation over desired curves): each optimum, carried onto the next curve's grid by station, is the
-  next initial trajectory; the first initial trajectory is the projection of the first desired curve.
+- `exploration_strategy`: Algorithm 3 (embedding and continuation over desired curves): each optimum,
+  carried onto the next curve's grid by station, is the next initial trajectory; the first initial
+  trajectory is the projection of the first desired curve.
 - error figures: path error against a path or a reference, speed and side slip, axle loads.
 """
 from __future__ import annotations
@@ -137,7 +138,9 @@ def quasi_static_curve(name: str, path: RoadPath, speed: SpeedProfile, s_start: 
     chi = np.unwrap(path.heading_at(s))   # continuous heading (a closed path wraps at its end station)
     sigma = path.curvature_at(s)
     v = speed.speed_at(s)
-    xd = np.zeros((n + 1, 6)); ud = np.zeros((n + 1, 3)); fb = np.zeros(n + 1, bool)
+    xd = np.zeros((n + 1, 6))
+    ud = np.zeros((n + 1, 3))
+    fb = np.zeros(n + 1, bool)
     warm = warm2 = None
     for k in range(n + 1):
         a_lat = float(v[k] ** 2 * sigma[k])
@@ -238,7 +241,8 @@ def polyline_distance(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy: np.nda
     L2 = np.maximum(ex * ex + ey * ey, 1e-300)
     out = np.empty(len(px))
     for k0 in range(0, len(px), 256):
-        x = px[k0:k0 + 256, None]; y = py[k0:k0 + 256, None]
+        x = px[k0:k0 + 256, None]
+        y = py[k0:k0 + 256, None]
         tpar = np.clip(((x - ax) * ex + (y - ay) * ey) / L2, 0.0, 1.0)
         d2 = (x - ax - tpar * ex) ** 2 + (y - ay - tpar * ey) ** 2
         out[k0:k0 + 256] = np.sqrt(d2.min(axis=1))

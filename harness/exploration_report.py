@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 def _fmt(v, digits=3):
     return "-" if v is None else (f"{v:.{digits}g}" if isinstance(v, float) else str(v))
 
@@ -58,6 +59,7 @@ def plot_chicane(path: Path, model, steps) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from harness.exploration import full_inputs, polyline_distance
     s = steps[-1]
     X, U, c = s.result.traj.X, s.result.traj.U, s.curve
@@ -68,21 +70,29 @@ def plot_chicane(path: Path, model, steps) -> None:
     ax[0, 0].plot(X[:, 1], X[:, 0], "g-", label="LT-CAR optimum")
     for o in steps[:-1]:
         ax[0, 0].plot(o.result.traj.X[:, 1], o.result.traj.X[:, 0], ":", color="0.6", lw=0.8)
-    ax[0, 0].set_xlabel("y (east) [m]"); ax[0, 0].set_ylabel("x (north) [m]"); ax[0, 0].legend()
+    ax[0, 0].set_xlabel("y (east) [m]")
+    ax[0, 0].set_ylabel("x (north) [m]")
+    ax[0, 0].legend()
     ax[0, 0].set_title("(a) path")
     ax[0, 1].plot(c.t, polyline_distance(X[:, 0], X[:, 1], c.xd[:, 0], c.xd[:, 1]), "g-")
     ax[0, 1].set_title("(b) path error [m]")
-    ax[1, 0].plot(c.t, c.xd[:, 3], "b--", label="reference"); ax[1, 0].plot(c.t, X[:, 3], "g-", label="LT-CAR")
-    ax[1, 0].set_title("(c) v_x [m/s]"); ax[1, 0].legend(fontsize=7)
-    ax[1, 1].plot(c.t, c.xd[:, 4], "b--", c.t, X[:, 4], "g-"); ax[1, 1].set_title("(d) v_y [m/s]")
+    ax[1, 0].plot(c.t, c.xd[:, 3], "b--", label="reference")
+    ax[1, 0].plot(c.t, X[:, 3], "g-", label="LT-CAR")
+    ax[1, 0].set_title("(c) v_x [m/s]")
+    ax[1, 0].legend(fontsize=7)
+    ax[1, 1].plot(c.t, c.xd[:, 4], "b--", c.t, X[:, 4], "g-")
+    ax[1, 1].set_title("(d) v_y [m/s]")
     ax[2, 0].plot(c.t, np.degrees(Uf[:, 0]), "g-", label="delta [deg]")
     ax[2, 0].plot(c.t, 100 * Uf[:, 1], "m-", lw=0.8, label="kappa_front [%]")
     ax[2, 0].plot(c.t, 100 * Uf[:, 2], "c-", lw=0.8, label="kappa_rear [%]")
-    ax[2, 0].set_title("(e) inputs"); ax[2, 0].legend(fontsize=7)
+    ax[2, 0].set_title("(e) inputs")
+    ax[2, 0].legend(fontsize=7)
     if "load_front" in c.extra:
         ax[2, 1].plot(c.t, c.extra["load_front"], "b--", c.t, c.extra["load_rear"], "r--")
-    ax[2, 1].plot(c.t, loads[:, 0], "b-", label="front"); ax[2, 1].plot(c.t, loads[:, 1], "r-", label="rear")
-    ax[2, 1].set_title("(f) axle loads [N] (dashed: reference)"); ax[2, 1].legend(fontsize=7)
+    ax[2, 1].plot(c.t, loads[:, 0], "b-", label="front")
+    ax[2, 1].plot(c.t, loads[:, 1], "r-", label="rear")
+    ax[2, 1].set_title("(f) axle loads [N] (dashed: reference)")
+    ax[2, 1].legend(fontsize=7)
     for a in ax.flat[1:]:
         a.set_xlabel("t [s]")
     fig.suptitle(f"Chicane, {c.name}: LT-CAR optimum (PRONTO) vs reference (grey: earlier continuation steps)")
@@ -96,6 +106,7 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from harness.exploration import last_corner_window, side_slip, speed
     styles = {"lt_car": ("g-", "LT-CAR"), "bicycle": ("r-.", "bicycle")}
     c = curves[-1]
@@ -107,7 +118,8 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
         st, lab = styles.get(variant, ("k-", variant))
         X = steps[-1].result.traj.X
         ax[0, 0].plot(X[:, 1], X[:, 0], st, lw=0.8, label=lab)
-    ax[0, 0].set_aspect("equal"); ax[0, 0].legend(fontsize=7)
+    ax[0, 0].set_aspect("equal")
+    ax[0, 0].legend(fontsize=7)
     ax[0, 0].set_title("(a) path (x north, y east)")
     # inset: 60 m of the last corner around the LT-CAR's slowest point, where the paths part most
     ref = results.get("lt_car", next(iter(results.values())))[-1]
@@ -119,7 +131,9 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
     for variant, steps in results.items():
         X = steps[-1].result.traj.X
         ins.plot(X[sel_in, 1], X[sel_in, 0], styles.get(variant, ("k-",))[0], lw=0.8)
-    ins.set_aspect("equal"); ins.set_xticks([]); ins.set_yticks([])
+    ins.set_aspect("equal")
+    ins.set_xticks([])
+    ins.set_yticks([])
     ins.set_title("last corner, 60 m around the LT-CAR's slowest point", fontsize=6)
     sel = (c.station >= lo - 60) & (c.station <= hi + 60)
     for variant, steps in results.items():
@@ -151,7 +165,9 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
     for a, t in zip(ax.flat[1:], ("(b) path error [m] (shaded: last corner)", "(c) speed [m/s]",
                                   "(d) side slip [deg], last corner", "(e) steering [deg], last corner",
                                   "(f) driven-axle longitudinal slip, last corner")):
-        a.set_title(t); a.set_xlabel("desired station [m]"); a.legend(fontsize=7)
+        a.set_title(t)
+        a.set_xlabel("desired station [m]")
+        a.legend(fontsize=7)
     fig.suptitle(f"Circuit at {c.extra['v'][0]:g} m/s: desired (LT2-CAR quasi-static), LT-CAR and bicycle optima")
     fig.tight_layout()
     fig.savefig(path_png, dpi=110)

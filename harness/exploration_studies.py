@@ -20,9 +20,20 @@ from typing import Callable, Sequence
 import numpy as np
 
 from harness.crosscheck import default_reference_dir, read_case
-from harness.exploration import (INPUTS, STATES, STUDY_TRACK_LAST_RADIUS, controlled_inputs, exploration_strategy,
-                                 full_inputs, last_corner_figures, path_figures, quasi_static_curve, reference_curve,
-                                 reference_errors, study_track_path)
+from harness.exploration import (
+    INPUTS,
+    STATES,
+    STUDY_TRACK_LAST_RADIUS,
+    controlled_inputs,
+    exploration_strategy,
+    full_inputs,
+    last_corner_figures,
+    path_figures,
+    quasi_static_curve,
+    reference_curve,
+    reference_errors,
+    study_track_path,
+)
 from harness.exploration_report import plot_chicane, plot_track
 from harness.manoeuvres import TRACK_LAST_RADIUS, constant_speed, handling_track_path
 from harness.presets import resolve_car
@@ -193,7 +204,8 @@ def run_chicane_study(opts: ChicaneStudy, out: Path, on_iteration: IterationCall
     steps = _run_continuation(model, curves, lambda c: (CHICANE_Q, R, CHICANE_Q), opts.options, "chicane",
                               car.driven_axle, on_iteration)
     summary = {"study": "chicane (Algorithm 4)", "car": car.name, "driven_axle": car.driven_axle,
-               "inputs": list(names), "fallback": opts.options.fallback, "weights": weights_doc(CHICANE_Q, CHICANE_R, names, car.driven_axle),
+               "inputs": list(names), "fallback": opts.options.fallback,
+               "weights": weights_doc(CHICANE_Q, CHICANE_R, names, car.driven_axle),
                "steps": [], "all_converged": all(s.result.converged for s in steps) and len(steps) == len(curves)}
     for s in steps:
         X, U = s.result.traj.X, s.result.traj.U
@@ -242,7 +254,8 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
     summary = {"study": "circuit at constant speed (Algorithm 5)", "car": car.name, "driven_axle": car.driven_axle,
                "inputs": list(names), "fallback": opts.options.fallback, "track": path.description,
                "track_length_m": path.length, "last_corner_radius_m": radius, "start_station_m": opts.start_station,
-               "speeds": speeds, "dt": opts.dt, "weights": weights_doc(TRACK_Q, TRACK_R, names, car.driven_axle), "all_converged": True}
+               "speeds": speeds, "dt": opts.dt,
+               "weights": weights_doc(TRACK_Q, TRACK_R, names, car.driven_axle), "all_converged": True}
     summary["desired_max_a_lat_m_s2"] = {c.name: float(np.abs(c.extra["a_lat"]).max()) for c in curves}
     try:
         fold = {}

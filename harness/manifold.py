@@ -21,10 +21,8 @@ from typing import Any, Callable, Iterable, Mapping, Protocol, Sequence
 import numpy as np
 import pandas as pd
 
-from harness.continuation import (ContinuationError, ContinuationOptions, refine_turning_point,
-                                  trace_curve)
-from harness.equilibrium import (EquilibriumProblem, ModelEvaluationError, check_speed,
-                                 make_evaluator)
+from harness.continuation import ContinuationError, ContinuationOptions, refine_turning_point, trace_curve
+from harness.equilibrium import EquilibriumProblem, ModelEvaluationError, check_speed, make_evaluator
 from harness.fmi import LoadedFmu
 from harness.presets import CarPreset
 from harness.stability import eigen_stability

@@ -14,8 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from harness.manifold import (LINEAR_SLIP, Slice, counter_steering, stability_crossings,
-                              understeer_gradient)
+from harness.manifold import LINEAR_SLIP, Slice, counter_steering, stability_crossings, understeer_gradient
 
 G = 9.81
 NEARLY_NEUTRAL = math.radians(0.5) / G   # |K_us| below 0.5 deg per g counts as nearly neutral

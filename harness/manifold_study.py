@@ -16,9 +16,20 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 from harness.fmi import FmuError
-from harness.manifold import (REQUIRED_COLUMNS, Slice, SliceExecutor, SliceLimits, SliceSpec, apply_overrides,
-                              lateral_friction_bound, make_executor, manifold_frame, run_slices, sweep_specs,
-                              understeer_gradient)
+from harness.manifold import (
+    REQUIRED_COLUMNS,
+    Slice,
+    SliceExecutor,
+    SliceLimits,
+    SliceSpec,
+    apply_overrides,
+    lateral_friction_bound,
+    make_executor,
+    manifold_frame,
+    run_slices,
+    sweep_specs,
+    understeer_gradient,
+)
 from harness.manifold_report import Claim, check_claims, plot_fig3, plot_fig4, summary_lines
 from harness.presets import CarPreset, resolve_car
 

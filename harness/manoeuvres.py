@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import math
 import re
-from functools import cached_property
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Callable, Sequence
 
 import numpy as np
@@ -402,7 +402,8 @@ def chicane(percent: int, a_max_100: float = CHICANE_A_MAX, brake_max: float = C
         notes=(f"Fastest under a combined acceleration limit a_max = {a:.3g} m/s^2 "
                f"({percent} % of {a_max_100} m/s^2), entry {CHICANE_V_ENTRY*3.6:.0f} km/h, braking limited to "
                f"{min(brake_max, a):.3g} m/s^2, traction to 0.8 x the MB powertrain limit (11.5 x 7.319 / v m/s^2). "
-               f"100 % = {CHICANE_A_MAX} m/s^2 is the highest of 6, 7 and 8 m/s^2 the MB car drives sanely: at 7 it leaves the path "
+               f"100 % = {CHICANE_A_MAX} m/s^2 is the highest of 6, 7 and 8 m/s^2 the MB car drives sanely: "
+               f"at 7 it leaves the path "
                f"by about 1 m, at 8 it lifts a wheel (reference_data/README.md, quirks.json)."),
         parameters={"a_max": a, "percent": percent, "v_entry": CHICANE_V_ENTRY, "a_brake_max": min(brake_max, a)},
         driver={"preview_time": 0.7, "feedforward_time": 0.2, "k_yaw": 0.3})

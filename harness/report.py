@@ -23,16 +23,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping, Sequence, Union
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from harness.crosscheck import atomic_write_text
+from harness.metrics import SIGNAL_UNITS, Comparison
 
-from harness.crosscheck import atomic_write_text  # noqa: E402
-from harness.metrics import SIGNAL_UNITS, Comparison  # noqa: E402
+ImageLike = Union[bytes, "matplotlib.figure.Figure"]  # noqa: F821 - a string annotation; matplotlib loads lazily
 
-ImageLike = Union[bytes, "matplotlib.figure.Figure"]
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (imported on first use: the CLI starts without it)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
 
 CSS = """
 body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:1.5em auto;max-width:1200px;color:#222;
@@ -56,7 +60,7 @@ def esc(text: object) -> str:
 def figure_png(fig, dpi: int = 90) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
+    pyplot().close(fig)
     return buf.getvalue()
 
 
@@ -213,6 +217,7 @@ REF_STYLE = dict(color="k", lw=1.6, alpha=0.55)
 
 def case_figures(case, traces: Mapping[str, object], comparisons: Mapping[str, Comparison]) -> list[tuple[str, bytes]]:
     """Plots of one case: path, speeds, yaw rate, axle loads (against time), errors against station."""
+    plt = pyplot()
     ref = case.reference
     win = (ref.time >= case.start_time - 1e-9) & (ref.time <= case.stop_time + 1e-9)
     rt = ref.time[win]

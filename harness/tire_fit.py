@@ -189,7 +189,7 @@ def fit(fmu: LoadedFmu | str | None = None, progress=None) -> dict:
             raise AssertionError("front and rear curves must share the slip-angle grid")
         res = []
         for g in groups:
-            for ax, c, (ix, iy) in (("front", cf, (0, 1)), ("rear", cr, (2, 3))):
+            for c, (ix, iy) in ((cf, (0, 1)), (cr, (2, 3))):
                 idx = c.groups[g]
                 col, ref = (ix, c.mu_x) if g.endswith("_x") else (iy, c.mu_y)
                 res.append(mu[idx, col] - ref[idx])
@@ -208,7 +208,7 @@ def fit(fmu: LoadedFmu | str | None = None, progress=None) -> dict:
         hi = np.array([BOUNDS[nm.rsplit("_", 1)[0]][1] for nm in names])
         x0 = np.clip(np.array([params[nm] for nm in names]), lo + 1e-9, hi - 1e-9)
 
-        def fun(xv):
+        def fun(xv, names=names, groups=groups):
             prm = dict(params)
             prm.update(zip(names, xv))
             return residual_vector(prm, groups)
@@ -306,9 +306,11 @@ def plot(preset: dict, path: Path, fmu: LoadedFmu | str | None = None) -> Path:
     """PNG of the reference and fitted curves (front axle; the rear differs by < 1e-3 in mu)."""
     import matplotlib
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from harness.crosscheck import atomic_write_bytes
     import io
+
+    import matplotlib.pyplot as plt
+
+    from harness.crosscheck import atomic_write_bytes
 
     p = reference_vehicle()
     Fz = nominal_wheel_loads(p)["front"]

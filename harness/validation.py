@@ -16,7 +16,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
-from harness.cosim import DEFAULT_STEP, CoSimulator, Trace, case_grid, controller_for_case, run_closed_loop, run_open_loop
+from harness.cosim import (
+    DEFAULT_STEP,
+    CoSimulator,
+    Trace,
+    case_grid,
+    controller_for_case,
+    run_closed_loop,
+    run_open_loop,
+)
 from harness.crosscheck import MODES, Case, atomic_write_text, check_fmu_variables, default_reference_dir, load_cases
 from harness.fmi import FmuError, LoadedFmu, default_fmu_path, fmu_file_hash
 from harness.metrics import Comparison, compare, failed_comparison, metrics_csv, summary_line
@@ -137,7 +145,8 @@ def paper_bar_notes(comparisons: Sequence[Comparison]) -> dict[str, str]:
             continue
         got = ", ".join(f"{s} {c.metric(s).max_error:.3g}" for s in PAPER_CHICANE_BAR)
         notes.setdefault(c.case, "The paper's bar for its Adams chicane (Section IV-C, reached there after "
-                                 "trajectory optimization, see the exploration section): path error < 0.2 m, v_x error < 0.36 m/s, v_y error < 0.22 m/s. "
+                                 "trajectory optimization, see the exploration section): path error < 0.2 m, v_x error "
+                                 "< 0.36 m/s, v_y error < 0.22 m/s. "
                                  "Maximum errors here, co-simulation alone:")
         notes[c.case] += f" {c.mode.replace('_', ' ')}: {got};"
     return {k: v.rstrip(";") + "." for k, v in notes.items()}

@@ -121,7 +121,7 @@ def strip_binaries(src: str | os.PathLike, dst: str | os.PathLike) -> list[str]:
 
 def reference_cases() -> list:
     """The cross-check cases that exist: reference_data/<case>/ and the synthetic test fixture."""
-    from harness.crosscheck import list_cases, read_case, REFERENCE_DIR
+    from harness.crosscheck import REFERENCE_DIR, list_cases, read_case
     cases = [read_case(REFERENCE_DIR / name) for name in list_cases()]
     fixture = REPO / "tests" / "fixtures" / "synthetic_sine"
     if (fixture / "synthetic_sine_ref.csv").is_file():

@@ -2,8 +2,7 @@
 import numpy as np
 import pytest
 
-from harness.continuation import (ContinuationError, ContinuationOptions, refine_turning_point, trace_curve,
-                                  unit_tangent)
+from harness.continuation import ContinuationError, ContinuationOptions, refine_turning_point, trace_curve, unit_tangent
 
 OPTS = ContinuationOptions(step_initial=0.05, step_max=0.1, tol=1e-12, max_steps=500)
 
@@ -46,12 +45,12 @@ def test_step_halving_on_model_refusal_records_the_message():
     class Refused(Exception):
         pass
 
-    def l(eta):
+    def refusing(eta):
         if eta[1] > 0.3:
             raise Refused("b beyond 0.3 is refused")
         return parabola(eta)
 
-    res = trace_curve(l, parabola_jac, [0.0, -1.0], direction=[1.0, 0.0], options=OPTS, recoverable=(Refused,))
+    res = trace_curve(refusing, parabola_jac, [0.0, -1.0], direction=[1.0, 0.0], options=OPTS, recoverable=(Refused,))
     assert "b beyond 0.3 is refused" in res.stop_reason
     assert res.rejected_steps > 0
     assert 0.3 - 1e-5 < res.points[-1, 1] <= 0.3

@@ -12,8 +12,16 @@ import pytest
 
 from harness import report as report_mod
 from harness.cli import main
-from harness.crosscheck import (CrossCheckError, VariableMismatchError, check_fmu_variables, read_case,
-                                read_options, read_table, read_thresholds, REF_COLUMNS)
+from harness.crosscheck import (
+    REF_COLUMNS,
+    CrossCheckError,
+    VariableMismatchError,
+    check_fmu_variables,
+    read_case,
+    read_options,
+    read_table,
+    read_thresholds,
+)
 from harness.fmi import DEFAULT_FMU, LoadedFmu
 from harness.metrics import lateral_offset_from_path
 from harness.report import Report

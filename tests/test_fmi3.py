@@ -21,6 +21,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+import fmu_compare as fc
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
@@ -28,8 +29,6 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
-
-import fmu_compare as fc
 
 FMI3_HEADER = Path(__import__("fmpy").__file__).parent / "c-code" / "fmi3Functions.h"
 
@@ -65,7 +64,7 @@ class Log:
     def __init__(self):
         self.messages: list[tuple[int, str, str]] = []
 
-        def log(env, status, category, message):  # noqa: ARG001
+        def log(env, status, category, message):
             self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
 
         self.callback = log
@@ -349,7 +348,7 @@ def cs_run(f, md, t0, n, h, steer):
     get = f.getFloat64 if isinstance(f, FMU3Slave) else f.getReal
     put = f.setFloat64 if isinstance(f, FMU3Slave) else f.setReal
     t = t0
-    for k in range(n):
+    for _ in range(n):
         put(in_vr, [steer * np.sin(0.9 * t), -0.03 * min(1.0, t)])
         f.doStep(t, h)
         t += h

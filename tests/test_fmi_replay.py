@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from harness.fmi import replay as frk
-from harness.validation import car_for
 from harness.cosim import CoSimulator, case_grid, communication_grid, resample_inputs
 from harness.crosscheck import REFERENCE_DIR, list_cases, load_cases
 from harness.fmi import DEFAULT_FMU, LoadedFmu
+from harness.fmi import replay as frk
+from harness.validation import car_for
 
 CASES = list_cases(REFERENCE_DIR)
 

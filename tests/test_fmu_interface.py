@@ -27,9 +27,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from scipy.integrate import solve_ivp
 
-from harness.fmi import ModelEvaluationError, ModelExchangeEvaluator
-
 from harness.cosim import simulate_cosimulation
+from harness.fmi import ModelEvaluationError, ModelExchangeEvaluator
 
 REPO = Path(__file__).resolve().parent.parent
 STATES = ["x", "y", "psi", "v_x", "v_y", "psi_dot"]
@@ -107,7 +106,7 @@ def test_fmpy_cli_validate_and_simulate_with_input_csv(fmu_path, presets, tmp_pa
         results[kind] = {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
     p = presets["sports"].parameters
     L = p["a"] + p["b"]
-    for kind, r in results.items():
+    for r in results.values():
         assert len(r["time"]) == 301 and r["time"][-1] == pytest.approx(3.0)
         assert r["load_front"][0] == pytest.approx(p["m"] * p["g"] * p["b"] / L, rel=1e-12)  # static at t = 0
         np.testing.assert_allclose(r["load_front"] + r["load_rear"], p["m"] * p["g"], rtol=1e-9)
@@ -590,7 +589,7 @@ def test_singular_extended_mass_matrix_is_refused_where_theorem_2_5_says(fmu, pr
         with ModelExchangeEvaluator(fmu, parameters={**p, "det_tolerance": tol}) as ev:
             x = [0, 0, 0, 20.0, 0, 0]
 
-            def factor(kappa):
+            def factor(kappa, x=x):
                 det, = ev.outputs(x, [0, 0, kappa], ["det_extended_mass_matrix"])
                 return det / (p["m"] ** 2 * p["I_zz"] * L)
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
+from harness.cosim import simulate_cosimulation
 from harness.fmi import ModelExchangeEvaluator
 
-from harness.cosim import simulate_cosimulation
 PRESETS = ("saloon", "sports", "adams")
 
 STATE_NAMES = ["x", "y", "psi", "v_x", "v_y", "psi_dot"]

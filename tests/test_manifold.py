@@ -7,10 +7,26 @@ import numpy as np
 import pytest
 
 from harness.equilibrium import EquilibriumProblem, make_evaluator
-from harness.manifold import (ETA_SCALE, REQUIRED_COLUMNS, DaskExecutor, ProcessExecutor, SerialExecutor,
-                              SliceLimits, SliceSpec, apply_overrides, centre_of_mass_acceleration,
-                              counter_steering, friction_bound, lateral_friction_bound, manifold_frame,
-                              parse_sweep, run_slices, sweep_specs, trace_slice, understeer_gradient)
+from harness.manifold import (
+    ETA_SCALE,
+    REQUIRED_COLUMNS,
+    DaskExecutor,
+    ProcessExecutor,
+    SerialExecutor,
+    SliceLimits,
+    SliceSpec,
+    apply_overrides,
+    centre_of_mass_acceleration,
+    counter_steering,
+    friction_bound,
+    lateral_friction_bound,
+    manifold_frame,
+    parse_sweep,
+    run_slices,
+    sweep_specs,
+    trace_slice,
+    understeer_gradient,
+)
 from harness.manifold_report import check_claims, high_slip_mask, lt2_deviation, unstable_mask
 from harness.presets import resolve_car
 
@@ -110,7 +126,7 @@ def test_small_a_lat_approaches_the_linear_tire_model(slices, lt2):
 
 
 def test_fold_lies_below_the_friction_bound(slices):
-    for (c, v), s in slices.items():
+    for s in slices.values():
         p = s.spec.parameters
         a_cm = centre_of_mass_acceleration(s, s.fold_index)
         assert a_cm < friction_bound(p)                      # provable: |mu| <= hypot(d_x, d_y)
@@ -279,6 +295,7 @@ def test_cli_bad_input_exits_with_a_message(tmp_path, capsys):
 
 def test_cli_writes_csv_plots_and_summary(tmp_path):
     import pandas as pd
+
     from harness.cli import main
     out = tmp_path / "m"
     assert main(["manifold", "--car", "sports", "saloon", "--speeds", "20", "40", "--workers", "1", "--quiet",

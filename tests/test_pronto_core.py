@@ -155,10 +155,13 @@ def test_fmi_model_derivatives_match_finite_differences(sports_model):
     h = np.full(n, 0.02)
     # the C RK4 step against an RK4 step built from the lead's per-point evaluator
     with ModelExchangeEvaluator(parameters=resolve_car("sports").parameters) as ev:
-        f = lambda x, u: ev.derivatives(x, u)  # noqa: E731
+        f = ev.derivatives
         for k in range(3):
             x, u, hk = X[k], U[k], h[k]
-            k1 = f(x, u); k2 = f(x + hk / 2 * k1, u); k3 = f(x + hk / 2 * k2, u); k4 = f(x + hk * k3, u)
+            k1 = f(x, u)
+            k2 = f(x + hk / 2 * k1, u)
+            k3 = f(x + hk / 2 * k2, u)
+            k4 = f(x + hk * k3, u)
             np.testing.assert_allclose(m.step_all(h[k:k + 1], X[k:k + 1], U[k:k + 1])[0],
                                        x + hk / 6 * (k1 + 2 * k2 + 2 * k3 + k4), rtol=1e-14, atol=1e-12)
     _, Fz = m.linearize(h, X, U)

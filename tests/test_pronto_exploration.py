@@ -22,7 +22,8 @@ def solvers():
     from harness.quasi_static import QuasiStaticSolver
     a, b = QuasiStaticSolver("sports"), QuasiStaticSolver("sports", variant="lt2_car")
     yield a, b
-    a.close(); b.close()
+    a.close()
+    b.close()
 
 
 def test_quasi_static_curve_is_an_equilibrium_where_the_path_is_a_circle(corner, solvers):
@@ -86,8 +87,8 @@ def test_constant_speed_continuation_reaches_25_m_s_through_the_last_corner(last
     Every step converges to a trajectory (dynamics residual) with Newton-like final iterations. Below
     the limit both follow the desired curve to centimetres; at 25 m/s the LT-CAR has to slow down in the
     corner and leave the path, and the bicycle model, without load transfer, follows more closely."""
-    from harness.exploration_studies import REG_Q, REG_R, TRACK_Q, TRACK_R, input_weights
     from harness.exploration import controlled_inputs, exploration_strategy, path_figures, quasi_static_curve
+    from harness.exploration_studies import REG_Q, REG_R, TRACK_Q, TRACK_R, input_weights
     from harness.manoeuvres import constant_speed
     from harness.presets import resolve_car
     from harness.pronto.fmi_model import FmiModel
@@ -106,7 +107,8 @@ def test_constant_speed_continuation_reaches_25_m_s_through_the_last_corner(last
     for variant in ("lt_car", "bicycle"):
         model = FmiModel(parameters={**car.parameters, "variant": variant}, inputs=names)
         try:
-            steps = exploration_strategy(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), reg, ProntoOptions(tol=1e-10, max_iter=40))
+            steps = exploration_strategy(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), reg,
+                                         ProntoOptions(tol=1e-10, max_iter=40))
         finally:
             model.close()
         assert len(steps) == 4 and all(s.result.converged for s in steps), [s.result.status for s in steps]
@@ -135,9 +137,9 @@ def test_chicane_continuation_reaches_100_percent():
     v_x and 0.2 m/s in v_y (the paper: 0.2 m, 0.36 m/s and 0.22 m/s against Adams) and reproduces the
     load transfer (correlation of the axle loads). The initial trajectory of the first step is 12 cm off
     the path and 0.23 m/s off in v_x."""
-    from harness.exploration_studies import CHICANE_Q, CHICANE_R, DEFAULT_INPUTS, REG_Q, REG_R, input_weights
     from harness.crosscheck import REFERENCE_DIR, read_case
     from harness.exploration import controlled_inputs, exploration_strategy, reference_curve, reference_errors
+    from harness.exploration_studies import CHICANE_Q, CHICANE_R, DEFAULT_INPUTS, REG_Q, REG_R, input_weights
     from harness.presets import resolve_car
     from harness.pronto.fmi_model import FmiModel
     from harness.pronto.regulator import RegulatorWeights

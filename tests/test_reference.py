@@ -12,8 +12,7 @@ import pytest
 from harness import manoeuvres as M
 from harness.crosscheck import REFERENCE_DIR, read_case
 from harness.driver import Driver, DriverGains, driver_for, gains_for
-from harness.reference import convert
-from harness.reference import mb
+from harness.reference import convert, mb
 
 SHORT_CASE = "dlc_080"
 

@@ -20,12 +20,11 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+import fmu_compare as fc
 import pytest
 from fmpy import read_model_description
 from fmpy.model_description import read_build_description
 from fmpy.validation import validate_fmu
-
-import fmu_compare as fc
 
 FMPY_C = Path(__import__("fmpy").__file__).parent / "c-code"
 LANGUAGE_FLAGS = {"C89": "-std=c89", "C90": "-std=c90", "C99": "-std=c99", "C11": "-std=c11", "C17": "-std=c17"}

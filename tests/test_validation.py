@@ -22,13 +22,13 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.regression import EXPECTED_CSV, case_fingerprint, compare_with_expected, read_expected
-from harness.validation import car_for, simulate_case
 from harness.cosim import CoSimulator, SlipMapping, communication_grid, run_open_loop
 from harness.crosscheck import MODES, REFERENCE_DIR, list_cases, read_case
 from harness.fmi import DEFAULT_FMU, LoadedFmu, fmu_file_hash
 from harness.metrics import compare
 from harness.presets import resolve_car
+from harness.regression import EXPECTED_CSV, case_fingerprint, compare_with_expected, read_expected
+from harness.validation import car_for, simulate_case
 
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 SYNTHETIC = "synthetic_sine"

@@ -72,8 +72,7 @@ class _IterationCounter:
 
 def run(args: argparse.Namespace) -> int:
     from harness.exploration_report import report_section
-    from harness.exploration_studies import (ChicaneStudy, TrackStudy, parse_speeds, run_chicane_study,
-                                             run_track_study)
+    from harness.exploration_studies import ChicaneStudy, TrackStudy, parse_speeds, run_chicane_study, run_track_study
     from harness.pronto.solver import ProntoOptions
     from harness.report import Report
     options = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)

@@ -31,6 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.quirks is not None:
         import json
+
         from harness.reference import quirks
         unknown = [n for n in args.quirks if n not in quirks.ALL]
         if unknown:

@@ -14,8 +14,17 @@
 The Co-Simulation master (harness.cosim), the PRONTO model (harness.pronto.fmi_model) and the tests
 open FMUs through `FmuInstance` only.
 """
-from harness.fmi.archive import (DEFAULT_FMU, INPUT_NAMES, STATE_NAMES, FmuError, FmuFileError, LoadedFmu,
-                                 ModelEvaluationError, default_fmu_path, fmu_file_hash)
+from harness.fmi.archive import (
+                                 DEFAULT_FMU,
+                                 INPUT_NAMES,
+                                 STATE_NAMES,
+                                 FmuError,
+                                 FmuFileError,
+                                 LoadedFmu,
+                                 ModelEvaluationError,
+                                 default_fmu_path,
+                                 fmu_file_hash,
+)
 from harness.fmi.evaluator import ModelExchangeEvaluator
 from harness.fmi.instance import FmuInstance
 from harness.fmi.logger import FmuLogger

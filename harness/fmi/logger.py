@@ -2,8 +2,12 @@
 from __future__ import annotations
 
 from fmpy import calloc, free
-from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                       fmi2CallbackLoggerTYPE)
+from fmpy.fmi2 import (
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
 
 FMI2_ERROR = 3   # fmi2Status: OK 0, Warning 1, Discard 2, Error 3, Fatal 4
 

@@ -147,5 +147,5 @@ class ReplayKernel:
                         out.ctypes.data_as(_P_DOUBLE), ctypes.byref(self._failed))
         code = self._failed.value
         if code == _BAD_ARGUMENT:  # the checks above exclude it; kept as a guard against a stale kernel
-            raise KernelError(f"{LIB_PATH}: the kernel rejected its arguments; rebuild it with `make kernels`")
+            raise KernelError(f"{kernel_path(KERNEL)}: the kernel rejected its arguments; rebuild it with `make kernels`")
         return int(last), _FAILED.get(code) if code else None

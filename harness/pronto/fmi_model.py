@@ -163,7 +163,8 @@ class FmiModel(DiscreteModel):
     def project(self, h, x0, alpha, mu, K):
         h, alpha, mu, K = (np.ascontiguousarray(a, float) for a in (h, alpha, mu, K))
         n = len(h)
-        X = np.zeros((n + 1, self.nx)); U = np.zeros((n, self.nu))
+        X = np.zeros((n + 1, self.nx))
+        U = np.zeros((n, self.nu))
         X[0] = x0
         self._check(self._lib.pk_project(ctypes.byref(self._ctx), n, ptr(h), ptr(alpha), ptr(mu), ptr(K),
                                          ptr(X), ptr(U)), "projection")

@@ -43,8 +43,10 @@ def backward(Fz: np.ndarray, W: np.ndarray, q: np.ndarray, r: np.ndarray,
     with W_k is solved with W1_k instead (`replaced[k]`); NotPositiveDefinite if that fails too."""
     n, nx, nz = Fz.shape
     nu = nz - nx
-    G = np.zeros((n, nu, nx)); g = np.zeros((n, nu))
-    P = np.zeros((n + 1, nx, nx)); p = np.zeros((n + 1, nx))
+    G = np.zeros((n, nu, nx))
+    g = np.zeros((n, nu))
+    P = np.zeros((n + 1, nx, nx))
+    p = np.zeros((n + 1, nx))
     Fz, W, q, r, PN, qN = map(_c, (Fz, W, q, r, PN, qN))
     mode = np.zeros(n, dtype=np.intc)
     W1c = _c(W1) if W1 is not None else None
@@ -60,7 +62,8 @@ def forward(Fz: np.ndarray, sol: LqSolution) -> tuple[np.ndarray, np.ndarray]:
     """(z, v) from z_0 = 0 and v_k = -G_k z_k - g_k."""
     n, nx, nz = Fz.shape
     nu = nz - nx
-    Z = np.zeros((n + 1, nx)); V = np.zeros((n, nu))
+    Z = np.zeros((n + 1, nx))
+    V = np.zeros((n, nu))
     Fz, G, g = _c(Fz), _c(sol.G), _c(sol.g)
     _kernels.load().pk_lq_forward(nx, nu, n, ptr(Fz), ptr(G), ptr(g), ptr(Z), ptr(V))
     return Z, V

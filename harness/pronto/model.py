@@ -80,7 +80,8 @@ class VectorizedModel(DiscreteModel):
         nx, nu = self.nx, self.nu
         Xn, xs = self._stages(h, X, U)
         m = len(h)
-        S = np.zeros((m, nx + nu, nx + nu)); S[:, np.arange(nx + nu), np.arange(nx + nu)] = 1.0  # d(stage point)/dz
+        S = np.zeros((m, nx + nu, nx + nu))
+        S[:, np.arange(nx + nu), np.arange(nx + nu)] = 1.0  # d(stage point)/dz
         total = np.zeros((m, nx, nx + nu))
         dk = None
         for s in range(4):
@@ -115,7 +116,8 @@ class VectorizedModel(DiscreteModel):
     def project(self, h, x0, alpha, mu, K):
         h = np.asarray(h, float)
         n = len(h)
-        X = np.zeros((n + 1, self.nx)); U = np.zeros((n, self.nu))
+        X = np.zeros((n + 1, self.nx))
+        U = np.zeros((n, self.nu))
         X[0] = x0
         for k in range(n):
             U[k] = mu[k] + K[k] @ (alpha[k] - X[k])

@@ -15,8 +15,14 @@ from .line_search import armijo
 from .model import DiscreteModel, ModelEvaluationError
 from .projection import ProjectionError, Trajectory, dynamics_residual, project
 from .regulator import RegulatorWeights, lqr_gains
-from .search_direction import (FALLBACKS, FIRST_ORDER, SECOND_ORDER, SearchDirection, optimality_residual,
-                               search_direction)
+from .search_direction import (
+    FALLBACKS,
+    FIRST_ORDER,
+    SECOND_ORDER,
+    SearchDirection,
+    optimality_residual,
+    search_direction,
+)
 
 
 @dataclass

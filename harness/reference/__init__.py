@@ -290,11 +290,13 @@ def generate_case(name: str, root: str | Path = REFERENCE_DIR, progress: bool = 
         from tqdm import tqdm
         bar = tqdm(total=round(m.s_stop - m.s_start), desc=name, unit="m", leave=True)
 
-        def cb(s, _last=[m.s_start]):
-            step = int(s - _last[0])
+        last = [m.s_start]   # the station the bar last moved at
+
+        def cb(s):
+            step = int(s - last[0])
             if step > 0:
                 bar.update(step)
-                _last[0] += step
+                last[0] += step
     try:
         run = mb.simulate(m, mb.gains_for(m), dt=dt, progress=cb)
     finally:

@@ -316,7 +316,7 @@ def simulate(manoeuvre: Manoeuvre, gains: DriverGains | None = None, dt: float =
             k += 1
         else:
             from scipy.integrate import solve_ivp
-            sol = solve_ivp(lambda tt, xx: f(xx, u), (t, t + n_sub * dt), x, method=method, rtol=rtol, atol=rtol)
+            sol = solve_ivp(lambda tt, xx, u=u: f(xx, u), (t, t + n_sub * dt), x, method=method, rtol=rtol, atol=rtol)
             if not sol.success:
                 raise fail(f"{manoeuvre.name}: {method} failed at t = {t:.3f} s: {sol.message}")
             x = sol.y[:, -1]

@@ -112,7 +112,8 @@ def start_transient(speed: float = 20.0, seconds: float = 1.5) -> dict:
         x = np.array(init_mb([0, 0, 0, speed, 0, 0, 0], p), float)
         if settle:
             x = mb.settle_vertical(x, p)
-        f = lambda xx, uu: np.array(vehicle_dynamics_mb(list(xx), uu, p))  # noqa: E731
+        def f(xx, uu):
+            return np.array(vehicle_dynamics_mb(list(xx), uu, p))
         loads = []
         for _ in range(int(seconds / 2e-3)):
             loads.append(mb.wheel_loads(x, p))
@@ -161,6 +162,7 @@ def tire_shifts() -> dict:
     the longitudinal force at zero slip (S_hx, and S_vx added inside the sine) and the lateral force
     at zero slip angle caused by longitudinal slip (S_vykappa)."""
     import vehiclemodels.utils.tire_model as tm
+
     from harness.tire_fit import nominal_wheel_loads
     p = mb.vehicle_parameters()
     out = {}
