@@ -19,6 +19,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from harness.fmi import STATE_NAMES
 from harness.manoeuvres import RoadPath, Segment, SpeedProfile
 from harness.pronto.cost import LeastSquaresCost
 from harness.pronto.model import DiscreteModel
@@ -27,7 +28,7 @@ from harness.pronto.regulator import RegulatorWeights
 from harness.pronto.solver import IterationRecord, ProntoOptions, ProntoResult, pronto
 from harness.quasi_static import BeyondFoldError, QuasiStaticSolver
 
-STATES = ("x", "y", "psi", "v_x", "v_y", "psi_dot")
+STATES = STATE_NAMES   # the LT-CAR FMU's states, as harness.fmi names them
 INPUTS = ("delta", "kappa_front", "kappa_rear")   # the FMU's inputs; desired curves carry all three
 INPUT_MODES = ("driven", "all")
 

@@ -22,7 +22,6 @@ import numpy as np
 from harness.crosscheck import default_reference_dir, read_case
 from harness.exploration import (
     INPUTS,
-    STATES,
     STUDY_TRACK_LAST_RADIUS,
     controlled_inputs,
     exploration_strategy,
@@ -35,6 +34,7 @@ from harness.exploration import (
     study_track_path,
 )
 from harness.exploration_report import plot_chicane, plot_track
+from harness.fmi import STATE_NAMES
 from harness.manoeuvres import TRACK_LAST_RADIUS, constant_speed, handling_track_path
 from harness.presets import resolve_car
 from harness.pronto.fmi_model import FmiModel
@@ -42,7 +42,6 @@ from harness.pronto.regulator import RegulatorWeights
 from harness.pronto.solver import IterationRecord, ProntoOptions
 from harness.quasi_static import QuasiStaticSolver
 
-STATE_NAMES = STATES
 IterationCallback = Callable[[str, str, IterationRecord], None]   # (model label, curve name, record)
 
 # regulator of the projection (19): Q over the states, R per input

@@ -356,7 +356,6 @@ class Manoeuvre:
 # vehicle data used by the manoeuvre definitions (commonroad vehicle 2, BMW 320i: width 1.61 m,
 # MB powertrain limit a <= a_max v_switch / v above v_switch)
 VEHICLE_WIDTH = 1.61
-VEHICLE_LENGTH = 4.508
 DRIVE_A_MAX = 11.5
 DRIVE_V_SWITCH = 7.319
 
@@ -410,7 +409,6 @@ def chicane(percent: int, a_max_100: float = CHICANE_A_MAX, brake_max: float = C
 
 
 # -- 2. ISO 3888-1 double lane change
-DLC_SPEED = 80.0 * KMH
 
 
 def lateral_step(x: np.ndarray, x0: float, length: float, shift: float, ramp: float = 0.06) -> np.ndarray:

@@ -23,10 +23,6 @@ class LineSearchResult:
     failures: int             # trial projections that left the model's domain
 
 
-class LineSearchFailed(RuntimeError):
-    pass
-
-
 def armijo(model: DiscreteModel, cost: LeastSquaresCost, x0: np.ndarray, traj: Trajectory, g0: float,
            zeta: Trajectory, dg: float, K: np.ndarray, *, c: float = 0.4, beta: float = 0.7,
            max_backtracks: int = 30) -> LineSearchResult:
