@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+
+from harness.fmi import FmuInstance
+from harness.fmi.instance import CO_SIMULATION
 
 REPO = Path(__file__).resolve().parent.parent
 DRIVER = REPO / "build" / "asan" / "fmi_call_test"
@@ -36,15 +37,12 @@ def trace(fmu_path, tmp_path_factory):
     return header, np.loadtxt(out, delimiter=",", skiprows=1)
 
 
-def test_c_importer_and_fmpy_agree_bit_for_bit(fmu_path, trace):
+def test_c_importer_and_fmpy_agree_bit_for_bit(fmu, trace):
     header, rows = trace
     col = {name: i for i, name in enumerate(header)}
     assert len(rows) > 800 and set(np.round(rows[:, col["h"]], 6)) == {0.01, 0.005}
-    md = read_model_description(str(fmu_path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)), modelIdentifier="ltcar",
-                      instanceName="fmpy-side")
-    slave.instantiate()
+    vr = fmu.vr
+    slave = FmuInstance(fmu, CO_SIMULATION, name="fmpy-side").fmu_object
     slave.setupExperiment(startTime=0.0)
     slave.setReal([vr["v_x"]], [30.0])
     slave.enterInitializationMode()

@@ -4,9 +4,10 @@ from __future__ import annotations
 import struct
 
 import pytest
-from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
+
+from harness.fmi import FmuInstance
+from harness.fmi.instance import CO_SIMULATION
 
 HEADER = 8 + 8 * 4 + 8  # magic, eight u32 fields, time (layout documented in fmu_src/fmi2_glue.c)
 
@@ -19,11 +20,9 @@ def _fnv1a(data: bytes) -> int:
 
 
 @pytest.mark.parametrize("name,value", [("m", float("nan")), ("m", -5.0), ("kappa_rear", 3.0), ("h", float("inf"))])
-def test_forged_state_with_valid_checksum_is_refused(fmu_path, name, value):
-    md = read_model_description(str(fmu_path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)), modelIdentifier="ltcar", instanceName="f")
-    slave.instantiate()
+def test_forged_state_with_valid_checksum_is_refused(fmu, name, value):
+    vr = fmu.vr
+    slave = FmuInstance(fmu, CO_SIMULATION, name="f").fmu_object
     slave.setupExperiment(startTime=0.0)
     slave.enterInitializationMode()
     slave.exitInitializationMode()
