@@ -18,6 +18,7 @@ COMMAND_MODULES: list[str] = [
     "harness.commands.explore",
     "harness.commands.reference",
     "harness.commands.fit_tires",
+    "harness.commands.import_trace",
 ]
 
 
