@@ -11,7 +11,7 @@ Mapping file (JSON object; docs/trace-import.md has a worked example):
 
     {
       "description": "free text, copied to ReadMe.md",                          (optional)
-      "csv": {"delimiter": ",", "header_row": 1, "skip_rows": 0},              (optional)
+      "csv": {"delimiter": ",", "decimal": ".", "header_row": 1, "skip_rows": 0},   (optional)
       "frame": "ISO8855" | "SAE_J670" | "NED",                                 (required)
       "reference_point": "centre_of_mass" | "rear_axle" | "front_axle"
                          | {"ahead_of_rear_axle": 0.9},                         (required, metres)
@@ -30,8 +30,8 @@ Mapping file (JSON object; docs/trace-import.md has a worked example):
     }
 
 Signals: delta, kappa_front, kappa_rear (the FMU inputs), x, y, psi, v_x, v_y, psi_dot, load_front,
-load_rear (the reference), and optionally station, lateral_offset (if the trace has them; then no
-"path"). Each value in SI is `sign * unit_factor * (scale * raw + offset)` (scale and offset act in the
+load_rear (the reference), and optionally station, lateral_offset (if the trace has them, of the rear
+contact point, so only with reference_point rear_axle; then no "path"). Each value in SI is `sign * unit_factor * (scale * raw + offset)` (scale and offset act in the
 column's own unit, e.g. `"scale": 0.0625` for a steering-wheel angle with ratio 16), then the frame
 and the reference point are converted. Other forms of an entry:
 
@@ -186,9 +186,13 @@ def unit_factor(unit: Any, dimension: str, file: Path, entry: str, column: str |
                                      f"{_units_of(dimension)}", entry=entry, column=column)
     if found[0] != dimension:
         raise TraceImportError(file, f"unit {unit!r} is a {found[0].replace('_', ' ')} unit, but {entry} needs "
-                                     f"a {dimension.replace('_', ' ')} unit ({_units_of(dimension)})",
+                                     f"{_article(dimension)} {dimension.replace('_', ' ')} unit ({_units_of(dimension)})",
                                entry=entry, column=column)
     return found[1]
+
+
+def _article(word: str) -> str:
+    return "an" if word[:1] in "aeiou" else "a"
 
 
 def _units_of(dimension: str) -> str:
@@ -241,6 +245,7 @@ class TraceMapping:
     time: SignalSpec
     signals: dict[str, SignalSpec]
     delimiter: str = ","
+    decimal: str = "."
     header_row: int = 1
     skip_rows: int = 0
     step: float | None = None        # None: as is
@@ -483,14 +488,20 @@ def _csv_options(m: TraceMapping, spec: Any) -> None:
             if not isinstance(value, str) or len(value) != 1 or value in "\"\r\n":
                 raise TraceImportError(m.path, f"delimiter must be one character, got {value!r}", entry="csv.delimiter")
             m.delimiter = value
+        elif key == "decimal":
+            if value not in (".", ","):
+                raise TraceImportError(m.path, f"decimal must be '.' or ',', got {value!r}", entry="csv.decimal")
+            m.decimal = value
         elif key in ("header_row", "skip_rows"):
             if isinstance(value, bool) or not isinstance(value, int) or value < (1 if key == "header_row" else 0):
                 raise TraceImportError(m.path, f"{key} must be an integer >= {1 if key == 'header_row' else 0}, "
                                                f"got {value!r}", entry=f"csv.{key}")
             setattr(m, key, value)
         else:
-            raise TraceImportError(m.path, f"unknown key {key!r}; expected delimiter, header_row, skip_rows",
-                                   entry="csv")
+            raise TraceImportError(m.path, f"unknown key {key!r}; expected delimiter, decimal, header_row, "
+                                           "skip_rows", entry="csv")
+    if m.decimal == "," and m.delimiter == ",":
+        raise TraceImportError(m.path, "a decimal comma needs another delimiter (e.g. ';')", entry="csv.decimal")
 
 
 def _resample_options(m: TraceMapping, spec: Any) -> None:
@@ -530,6 +541,11 @@ def _path_options(m: TraceMapping, spec: Any, car: Mapping[str, float]) -> None:
         if "path" in m.raw:
             raise TraceImportError(m.path, "the trace's station/lateral_offset columns and a 'path' exclude "
                                            "each other", entry="path")
+        if m.distance != 0.0:
+            raise TraceImportError(m.path, f"station/lateral_offset columns are taken as the rear contact point's, "
+                                           f"but the trace's reference point is the {m.reference_point.replace('_', ' ')}; "
+                                           "give a 'path' instead (the import projects the rear contact point on it)",
+                                   entry="signals.station")
         m.path_kind = "columns"
         return
     if spec == "own":
@@ -577,7 +593,7 @@ def _output_options(m: TraceMapping, spec: Any) -> None:
 
 
 def read_columns(path: Path, names: Sequence[str], delimiter: str = ",", header_row: int = 1,
-                 skip_rows: int = 0, time_column: str | None = None) -> dict[str, np.ndarray]:
+                 skip_rows: int = 0, time_column: str | None = None, decimal: str = ".") -> dict[str, np.ndarray]:
     """The named columns of a CSV as float arrays; every cell must be a finite number and time (if
     named) must strictly increase. Errors name the file, the column and the row (line) number."""
     path = Path(path)
@@ -621,7 +637,7 @@ def read_columns(path: Path, names: Sequence[str], delimiter: str = ",", header_
                                        column=n, row=line)
             cell = row[c].strip()
             try:
-                v = float(cell)
+                v = float(cell.replace(",", ".") if decimal == "," else cell)
             except ValueError:
                 raise TraceImportError(path, f"{cell!r} is not a number", column=n, row=line) from None
             if not math.isfinite(v):
@@ -780,7 +796,7 @@ def path_coordinates(m: TraceMapping, x: np.ndarray, y: np.ndarray) -> tuple[np.
         st, off = man.path.project_many(x, y, man.s_start)
         return st, off, f"the centre line of the harness manoeuvre {m.path_manoeuvre} (harness/manoeuvres.py)"
     assert m.path_file is not None and m.path_x is not None and m.path_y is not None
-    cols = read_columns(m.path_file, [m.path_x.columns[0], m.path_y.columns[0]], m.delimiter)
+    cols = read_columns(m.path_file, [m.path_x.columns[0], m.path_y.columns[0]], m.delimiter, decimal=m.decimal)
     px = _raw_value(m.path_x, cols, 0)
     py = m.frame_sign("y") * _raw_value(m.path_y, cols, 0)
     seg = np.hypot(np.diff(px), np.diff(py))
@@ -837,7 +853,7 @@ def import_trace(trace: str | Path, mapping: str | Path | TraceMapping, out: str
             raise TraceImportError(thresholds, "thresholds file not found")
         crosscheck.read_thresholds(thresholds)  # validates (raises CrossCheckError naming the file)
     cols = read_columns(trace, _needed_columns(m), m.delimiter, m.header_row, m.skip_rows,
-                        time_column=m.time.columns[0])
+                        time_column=m.time.columns[0], decimal=m.decimal)
     sig = convert(m, cols, trace)
     t = sig["time"]
     grid, start, stop = time_window(m, t, trace)
@@ -878,8 +894,9 @@ def _provenance(m: TraceMapping, trace: Path, name: str, opts: Mapping[str, floa
     return {
         "case": name,
         "generator": {"tool": "python -m harness import", "module": "harness/trace_import.py"},
-        "source": {"file": trace.name, "sha256": sha256_of(trace), "bytes": trace.stat().st_size},
-        "mapping": {"file": m.path.name, "sha256": m.sha256, "content": m.raw},
+        "source": {"file": trace.name, "path_given": str(trace), "sha256": sha256_of(trace),
+                   "bytes": trace.stat().st_size},
+        "mapping": {"file": m.path.name, "path_given": str(m.path), "sha256": m.sha256, "content": m.raw},
         "conversions": {
             "time": m.time.describe(),
             "signals": conv,

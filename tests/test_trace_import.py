@@ -252,6 +252,78 @@ def test_path_from_a_centre_line_file(tmp_path, case, car, expected):
     assert np.max(np.abs(got.reference["lateral_offset"] - expected["lateral_offset"])) < 2e-3
 
 
+def test_ned_rear_axle_trace_with_wrapped_heading(tmp_path):
+    """circle_r60 turns almost four laps: a heading written wrapped into [-180, 180) deg comes back
+    continuous; semicolon-separated with decimal commas; station continues over the laps."""
+    case = crosscheck.read_case(REPO / "reference_data" / "circle_r60")
+    ref, inp = case.reference, case.inputs
+    wrapped = (np.degrees(ref["psi"]) + 180.0) % 360.0 - 180.0
+    assert np.ptp(np.degrees(ref["psi"])) > 1000 and np.max(np.abs(np.diff(wrapped))) > 300
+    cols = {"t": ref.time, "d": inp["delta"], "kf": inp["kappa_front"], "kr": inp["kappa_rear"], "x": ref["x"],
+            "y": ref["y"], "yaw": wrapped, "u": ref["v_x"], "v": ref["v_y"], "r": ref["psi_dot"],
+            "Ff": ref["load_front"], "Fr": ref["load_rear"]}
+    lines = [";".join(cols)] + [";".join(repr(float(cols[n][k])).replace(".", ",") for n in cols)
+                                for k in range(len(ref.time))]
+    trace = tmp_path / "circle.csv"
+    trace.write_text("\n".join(lines) + "\n")
+    units = {"t": "s", "d": "rad", "kf": "1", "kr": "1", "x": "m", "y": "m", "yaw": "deg", "u": "m/s", "v": "m/s",
+             "r": "rad/s", "Ff": "N", "Fr": "N"}
+    names = dict(zip(("delta", "kappa_front", "kappa_rear", "x", "y", "psi", "v_x", "v_y", "psi_dot",
+                      "load_front", "load_rear"), list(cols)[1:]))
+    mapping = {"frame": "NED", "reference_point": "rear_axle", "csv": {"delimiter": ";", "decimal": ","},
+               "time": {"column": "t", "unit": "s"},
+               "signals": {s: {"column": c, "unit": units[c]} for s, c in names.items()},
+               "path": {"manoeuvre": "circle_r60"}}
+    out = tmp_path / "circle_r60"
+    trace_import.import_trace(trace, write_mapping(tmp_path / "m.json", mapping), out)
+    expected = {c: inp[c] for c in crosscheck.INPUT_COLUMNS}
+    expected.update({c: ref[c] for c in crosscheck.REF_COLUMNS})
+    man = manoeuvres.get_manoeuvre("circle_r60")
+    expected["station"], expected["lateral_offset"] = man.path.project_many(ref["x"], ref["y"], man.s_start)
+    assert_equals_case(out, expected, name="circle_r60")
+
+
+def test_station_columns_of_the_trace(tmp_path, case, car):
+    """A trace with its own station/lateral offset (ISO: offset positive left) at the rear axle."""
+    ref, inp = case.reference, case.inputs
+    cols = {"t": ref.time, "d": -inp["delta"], "kf": inp["kappa_front"], "kr": inp["kappa_rear"], "x": ref["x"],
+            "y": -ref["y"], "psi": -ref["psi"], "u": ref["v_x"], "v": -ref["v_y"], "r": -ref["psi_dot"],
+            "Ff": ref["load_front"], "Fr": ref["load_rear"], "s_km": ref["station"] / 1000, "e": -ref["lateral_offset"]}
+    trace = write_csv(tmp_path / "t.csv", cols)
+    sig = dict(zip(("delta", "kappa_front", "kappa_rear", "x", "y", "psi", "v_x", "v_y", "psi_dot",
+                    "load_front", "load_rear", "station", "lateral_offset"), list(cols)[1:]))
+    units = dict(zip(list(cols)[1:], ("rad", "1", "1", "m", "m", "rad", "m/s", "m/s", "rad/s", "N", "N", "km", "m")))
+    mapping = {"frame": "ISO8855", "reference_point": "rear_axle", "time": {"column": "t", "unit": "s"},
+               "signals": {s: {"column": c, "unit": units[c]} for s, c in sig.items()}}
+    out = tmp_path / "dlc_080"
+    trace_import.import_trace(trace, write_mapping(tmp_path / "m.json", mapping), out)
+    expected = {c: inp[c] for c in crosscheck.INPUT_COLUMNS}
+    expected.update({c: ref[c] for c in crosscheck.REF_COLUMNS})
+    assert_equals_case(out, expected)
+    mapping["reference_point"] = "centre_of_mass"
+    mapping["car"] = {"b": car["b"]}
+    with pytest.raises(trace_import.TraceImportError, match="rear contact point's"):
+        trace_import.load_mapping(write_mapping(tmp_path / "m.json", mapping))
+
+
+def test_imported_case_validates_like_the_stored_one(tmp_path, fmu_path, case, car):
+    """End to end: the commonroad-convention trace imported as dlc_080 gives the FMU the same
+    open-loop and closed-loop metrics as the stored case."""
+    trace = write_csv(tmp_path / "commonroad.csv", commonroad_trace(case, car))
+    mapping = write_mapping(tmp_path / "map.json", commonroad_mapping(car))
+    cases = tmp_path / "cases"
+    assert main(["import", str(trace), "--mapping", str(mapping), "--out", str(cases / "dlc_080"),
+                 "--thresholds", str(CASE_DIR / "thresholds.json")]) == 0
+    metrics = {}
+    for label, root in (("stored", CASE_DIR.parent), ("imported", cases)):
+        out = tmp_path / label
+        main(["validate", "--fmu", str(fmu_path), "--reference-dir", str(root), "--case", "dlc_080",
+              "--out", str(out), "--no-progress"])
+        metrics[label] = (out / "metrics.csv").read_text()
+    assert metrics["imported"] == metrics["stored"]
+    assert metrics["stored"].count("\n") > 10
+
+
 def test_existing_case_is_kept_unless_forced(tmp_path, case, car):
     trace = write_csv(tmp_path / "t.csv", commonroad_trace(case, car))
     mapping = write_mapping(tmp_path / "m.json", commonroad_mapping(car))
@@ -321,6 +393,9 @@ MAPPING_ERRORS = [
     ("load_weighted with per-axle load", ("signals.kappa_rear", {"columns": ["slip_r_pct", "slip_r_pct"], "unit": "%",
                                                                  "combine": "load_weighted"}),
      ["map.json", "signals.kappa_rear", "load_rear per wheel"]),
+    ("decimal comma with comma delimiter", ("csv", {"decimal": ","}), ["map.json", "csv.decimal", "delimiter"]),
+    ("station without lateral offset", ("signals.station", {"column": "X_cg", "unit": "m"}),
+     ["map.json", "signals.station", "together"]),
     ("start outside the trace", ("resample", {"start_time": -1.0}), ["map.json", "resample.start_time", "'t_ms'", "outside"]),
 ]
 
