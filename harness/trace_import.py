@@ -793,7 +793,10 @@ def path_coordinates(m: TraceMapping, x: np.ndarray, y: np.ndarray) -> tuple[np.
     from harness import manoeuvres
     if m.path_kind == "manoeuvre":
         man = manoeuvres.get_manoeuvre(m.path_manoeuvre)
-        st, off = man.path.project_many(x, y, man.s_start)
+        # seed the search with the first sample's nearest station on the whole path (for a trace that
+        # starts where the generator's cars start, at s_start, this is the generator's own projection)
+        s0, _ = man.path.project(float(x[0]), float(y[0]), None)
+        st, off = man.path.project_many(x, y, s0)
         return st, off, f"the centre line of the harness manoeuvre {m.path_manoeuvre} (harness/manoeuvres.py)"
     assert m.path_file is not None and m.path_x is not None and m.path_y is not None
     cols = read_columns(m.path_file, [m.path_x.columns[0], m.path_y.columns[0]], m.delimiter, decimal=m.decimal)
@@ -805,7 +808,7 @@ def path_coordinates(m: TraceMapping, x: np.ndarray, y: np.ndarray) -> tuple[np.
         raise TraceImportError(m.path_file, "the path repeats a point (consecutive points must differ)",
                                column=m.path_x.columns[0], row=k + 2)
     s_raw = np.concatenate([[0.0], np.cumsum(seg)])
-    ds = min(0.05, float(seg.min()))
+    ds = 0.05  # uniform station step (Path.project assumes one); the polyline's corners are cut by < ds
     s = np.append(np.arange(0.0, s_raw[-1], ds), s_raw[-1])
     xs, ys = np.interp(s, s_raw, px), np.interp(s, s_raw, py)
     psi = np.unwrap(np.arctan2(np.gradient(ys, s), np.gradient(xs, s)))
@@ -862,6 +865,11 @@ def import_trace(trace: str | Path, mapping: str | Path | TraceMapping, out: str
         res["station"], res["lateral_offset"], path_desc = path_coordinates(m, res["x"], res["y"])
     else:
         path_desc = "the trace's own station and lateral_offset columns"
+    for c, v in res.items():
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise TraceImportError(trace, f"signal {c} converts to {v[bad[0]]} at t = {cell_repr(res['time'][bad[0]])} s "
+                                          "(a value too large for its unit?)")
     t0 = start if m.shift_to_zero else 0.0
     if m.shift_to_zero:
         res["time"] = res["time"] - t0
