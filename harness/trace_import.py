@@ -31,9 +31,10 @@ Mapping file (JSON object; docs/trace-import.md has a worked example):
 
 Signals: delta, kappa_front, kappa_rear (the FMU inputs), x, y, psi, v_x, v_y, psi_dot, load_front,
 load_rear (the reference), and optionally station, lateral_offset (if the trace has them, of the rear
-contact point, so only with reference_point rear_axle; then no "path"). Each value in SI is `sign * unit_factor * (scale * raw + offset)` (scale and offset act in the
-column's own unit, e.g. `"scale": 0.0625` for a steering-wheel angle with ratio 16), then the frame
-and the reference point are converted. Other forms of an entry:
+contact point, so only with reference_point rear_axle; then no "path"). Each value in SI is
+`sign * unit_factor * (scale * raw + offset)` (scale and offset act in the column's own unit, e.g.
+`"scale": 0.0625` for a steering-wheel angle with ratio 16), then the frame and the reference point
+are converted. Other forms of an entry:
 
 - `{"constant": 0.0, "unit": "1"}` for an input the trace does not have (e.g. kappa_front of a
   rear-driven car rolling freely).
@@ -812,7 +813,7 @@ def path_coordinates(m: TraceMapping, x: np.ndarray, y: np.ndarray) -> tuple[np.
     s = np.append(np.arange(0.0, s_raw[-1], ds), s_raw[-1])
     xs, ys = np.interp(s, s_raw, px), np.interp(s, s_raw, py)
     psi = np.unwrap(np.arctan2(np.gradient(ys, s), np.gradient(xs, s)))
-    path = manoeuvres.Path(s, xs, ys, psi, np.gradient(psi, s), False, f"centre line {m.path_file.name}")
+    path = manoeuvres.RoadPath(s, xs, ys, psi, np.gradient(psi, s), False, f"centre line {m.path_file.name}")
     st, off = path.project_many(x, y, None)
     return st, off, f"the centre line in {m.path_file.name} (station = its arc length from its first point)"
 
