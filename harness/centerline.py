@@ -1,0 +1,709 @@
+"""A user's racing-circuit centreline (CSV) turned into a smooth `harness.manoeuvres.Path`.
+
+File layout (the one public circuit centrelines use): comma separated, one header row naming the
+columns, then one point per row::
+
+    # x_m,y_m,w_tr_right_m,w_tr_left_m
+    0.000,0.000,4.500,5.500
+    ...
+
+* `x_m`, `y_m` (required): the centreline point [m]. What the axes mean is the `axes` argument:
+  "x_east_y_north" (default; the common layout: a map with x east and y north, counter-clockwise
+  positive) or "x_north_y_east" (already the FMU's north-east-down frame). Points are converted to the
+  FMU's frame: x north, y east, heading from north positive turning right, curvature positive in a
+  right-hand bend.
+* `w_tr_right_m`, `w_tr_left_m` (optional, both or neither): the distance [m] from the centreline to
+  the track edge on the driver's right and left, driving in the order of the rows. Right and left are
+  physical sides: converting "x_east_y_north" to north-east-down swaps the coordinates, but the map is
+  then seen from below instead of from above (z up becomes z down), which is a rotation, not a
+  mirror, so the driver's right stays the right. The sides swap only when the direction of travel is
+  reversed (`reverse=True`).
+* The header may start with '#'; other lines starting with '#' (before or after the header) and
+  blank lines are skipped; other columns are ignored; names may be double-quoted.
+* Rows are numbered as lines of the file (the first line is row 1), so a message's row is the line
+  an editor shows.
+
+Closed or open: `closed=None` (default) decides from the data: the centreline is closed when the
+gap from its last point back to its first is at most CLOSED_GAP_FACTOR (1.5) times the median
+distance between consecutive points; a last point within DUPLICATE_TOLERANCE (1 mm) of the first is
+the first repeated, and is dropped. closed=True/False overrides the decision.
+
+Smoothing: the points are fitted with a parametric smoothing spline of degree `degree` (default 5,
+so that the curvature is twice continuously differentiable) in chord-length parameter, periodic for a
+closed centreline (scipy.interpolate.splprep, per=1). `smoothing` is the RMS distance [m] the spline
+may keep from the points (scipy's bound on the sum of squared residuals is then
+s = n_points * smoothing^2); `spline_s` gives scipy's s directly instead. smoothing=0 interpolates.
+The spline is resampled at a uniform station step `ds` into a Path whose heading and curvature are
+the spline's exact derivatives: kappa = (x' y'' - y' x'') / |r'|^3 in the north-east frame. The
+track widths are interpolated linearly by station between the rows (periodically on a closed track).
+
+Bad files raise CenterlineError (a ValueError) whose message names the file, the column and the
+row: a missing or empty file, a missing column, too few points, a cell that is not a number or not
+finite, a negative width, two consecutive points at the same place, a centreline that crosses itself.
+
+`track_limits(track, X)` says whether a trajectory (rear contact point X[:, 0] north, X[:, 1] east)
+stays within the track widths, and where it does not. `plot_centerline` draws the track from above
+and the curvature against station (the raw three-point curvature of the given points and the
+smoothed one) so that the smoothing can be judged.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path as FilePath
+from typing import Sequence
+
+import numpy as np
+from scipy.interpolate import splev, splprep
+
+from harness.manoeuvres import Path
+
+AXES: dict[str, str] = {
+    "x_east_y_north": "x_m east, y_m north (a map, counter-clockwise positive; the common layout)",
+    "x_north_y_east": "x_m north, y_m east (the FMU's north-east-down frame)",
+}
+DEFAULT_AXES = "x_east_y_north"
+POINT_COLUMNS: tuple[str, str] = ("x_m", "y_m")
+WIDTH_COLUMNS: tuple[str, str] = ("w_tr_right_m", "w_tr_left_m")
+DUPLICATE_TOLERANCE = 1e-3   # m: consecutive points closer than this are the same point
+CLOSED_GAP_FACTOR = 1.5      # closed when the last-to-first gap <= this x the median point spacing
+DEFAULT_SMOOTHING = 0.01     # m RMS distance of the spline from the points
+DEFAULT_DEGREE = 5
+DEFAULT_DS = 0.1             # m, station step of the resampled Path
+SAMPLES_PER_INTERVAL = 64    # arc-length quadrature points per interval between given points
+
+
+class CenterlineError(ValueError):
+    """A centreline file is malformed; `file`, `column` and `row` say where (row N is line N of the file)."""
+
+    def __init__(self, file: str | FilePath, message: str, column: str | Sequence[str] | None = None,
+                 row: int | str | None = None):
+        self.file = str(file)
+        self.column = column
+        self.row = row
+        where = [self.file]
+        if isinstance(column, str):
+            where.append(f"column '{column}'")
+        elif column is not None:
+            where.append("columns " + ", ".join(f"'{c}'" for c in column))
+        if isinstance(row, int):
+            where.append(f"row {row}")
+        elif row is not None:
+            where.append(f"rows {row}")
+        super().__init__(f"{', '.join(where)}: {message}")
+
+
+# ------------------------------------------------------------------------------------ reading
+
+
+@dataclass(frozen=True)
+class _RawCenterline:
+    file: FilePath
+    points: np.ndarray          # (m, 2) in the file's axes
+    widths: np.ndarray | None   # (m, 2): right, left
+    rows: np.ndarray            # line number of every point
+
+
+def _split(line: str) -> list[str]:
+    return next(csv.reader([line]))
+
+
+def _name(cell: str) -> str:
+    return cell.strip().strip('"').strip().lower()
+
+
+def _read(file: FilePath) -> _RawCenterline:
+    if not file.exists():
+        raise CenterlineError(file, "file not found")
+    if file.is_dir():
+        raise CenterlineError(file, "is a directory, not a CSV file")
+    try:
+        text = file.read_text(encoding="utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise CenterlineError(file, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise CenterlineError(file, f"cannot be read ({exc.strerror})") from None
+    lines = text.splitlines()
+    expected = f"{', '.join(POINT_COLUMNS)} (and optionally {', '.join(WIDTH_COLUMNS)})"
+    header_row, names = None, None
+    for i, line in enumerate(lines):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            cells = [_name(c) for c in _split(stripped.lstrip("#"))]
+            if POINT_COLUMNS[0] in cells or POINT_COLUMNS[1] in cells:
+                header_row, names = i + 1, cells
+                break
+            continue  # a comment line
+        header_row, names = i + 1, [_name(c) for c in _split(stripped)]
+        break
+    if header_row is None:
+        what = "empty file" if not any(l.strip() for l in lines) else "only comment lines"
+        raise CenterlineError(file, f"{what}: expected a header row naming the columns {expected}",
+                              column=POINT_COLUMNS, row=1)
+    seen: set[str] = set()
+    for name in names:
+        if name and name in seen:
+            raise CenterlineError(file, "the column appears twice in the header", column=name, row=header_row)
+        seen.add(name)
+    for col in POINT_COLUMNS:
+        if col not in names:
+            raise CenterlineError(file, f"missing column (the header names {', '.join(repr(n) for n in names)}; "
+                                        f"expected {expected})", column=col, row=header_row)
+    have_w = [c in names for c in WIDTH_COLUMNS]
+    if any(have_w) and not all(have_w):
+        missing = WIDTH_COLUMNS[have_w.index(False)]
+        raise CenterlineError(file, f"missing column: track widths need both {' and '.join(WIDTH_COLUMNS)}",
+                              column=missing, row=header_row)
+    wanted = list(POINT_COLUMNS) + (list(WIDTH_COLUMNS) if all(have_w) else [])
+    index = [names.index(c) for c in wanted]
+    values, rows = [], []
+    for i in range(header_row, len(lines)):
+        line = lines[i].strip()
+        if not line or line.startswith("#"):
+            continue
+        row = i + 1
+        cells = _split(line)
+        if len(cells) > len(names):
+            raise CenterlineError(file, f"{len(cells)} values where the header has {len(names)} columns",
+                                  column=names[-1], row=row)
+        vals = []
+        for col, j in zip(wanted, index):
+            if j >= len(cells) or not cells[j].strip():
+                raise CenterlineError(file, "missing value" + (f" (the row has {len(cells)} values, the header "
+                                                               f"{len(names)} columns)" if j >= len(cells) else ""),
+                                      column=col, row=row)
+            cell = cells[j].strip()
+            try:
+                v = float(cell)
+            except ValueError:
+                raise CenterlineError(file, f"{cell!r} is not a number", column=col, row=row) from None
+            if not math.isfinite(v):
+                raise CenterlineError(file, f"value {cell} is not finite (NaN or infinite)", column=col, row=row)
+            if col in WIDTH_COLUMNS and v < 0:
+                raise CenterlineError(file, f"negative track width {v:g} m", column=col, row=row)
+            vals.append(v)
+        values.append(vals)
+        rows.append(row)
+    data = np.array(values, float).reshape(len(values), len(wanted))
+    return _RawCenterline(file, data[:, :2], data[:, 2:4] if all(have_w) else None, np.array(rows, int))
+
+
+def to_ned(points: np.ndarray, axes: str) -> np.ndarray:
+    """(x, y) in the file's axes -> (north, east)."""
+    if axes == "x_east_y_north":
+        return np.column_stack([points[:, 1], points[:, 0]])
+    if axes == "x_north_y_east":
+        return np.array(points, float)
+    raise ValueError(f"unknown axes {axes!r}: choose one of {', '.join(AXES)}")
+
+
+def _row_range(rows: np.ndarray) -> str | int:
+    if len(rows) == 0:
+        return "none"
+    return int(rows[0]) if len(rows) == 1 else f"{int(rows[0])}-{int(rows[-1])}"
+
+
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+def find_self_intersection(points: np.ndarray, closed: bool) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of non-adjacent segments of the polygon that cross or touch;
+    segment k joins point k to point k + 1 (the last, on a closed polygon, joins the last point to the
+    first). None if there is none."""
+    P = np.asarray(points, float)
+    Q = np.roll(P, -1, axis=0) if closed else P[1:]
+    A = P[:len(Q)]
+    n = len(A)
+    # scale for the touching tolerance
+    eps = 1e-12 * max(1.0, float(np.abs(P).max())) ** 2
+    for i in range(n - 2):
+        j0 = i + 2
+        j1 = n - 1 if (closed and i == 0) else n  # the closing segment is adjacent to segment 0
+        if j1 <= j0:
+            continue
+        ax, ay = A[i]
+        bx, by = Q[i]
+        cx, cy = A[j0:j1, 0], A[j0:j1, 1]
+        dx, dy = Q[j0:j1, 0], Q[j0:j1, 1]
+        # bounding boxes first
+        near = ((np.minimum(cx, dx) <= max(ax, bx)) & (np.maximum(cx, dx) >= min(ax, bx))
+                & (np.minimum(cy, dy) <= max(ay, by)) & (np.maximum(cy, dy) >= min(ay, by)))
+        if not near.any():
+            continue
+        k = np.flatnonzero(near)
+        cx, cy, dx, dy = cx[k], cy[k], dx[k], dy[k]
+        o1 = _orient(ax, ay, bx, by, cx, cy)
+        o2 = _orient(ax, ay, bx, by, dx, dy)
+        o3 = _orient(cx, cy, dx, dy, ax, ay)
+        o4 = _orient(cx, cy, dx, dy, bx, by)
+        proper = (o1 * o2 < -eps) & (o3 * o4 < -eps)
+        # touching / collinear overlap (bounding boxes already overlap)
+        touch = (np.abs(o1) <= eps) | (np.abs(o2) <= eps) | (np.abs(o3) <= eps) | (np.abs(o4) <= eps)
+        touch &= (o1 * o2 <= eps) & (o3 * o4 <= eps)
+        hit = np.flatnonzero(proper | touch)
+        if hit.size:
+            return i, int(j0 + k[hit[0]])
+    return None
+
+
+def three_point_curvature(points: np.ndarray, closed: bool) -> np.ndarray:
+    """Signed curvature of the circle through every point and its two neighbours (north-east frame:
+    positive for a right-hand bend); NaN at the ends of an open polygon."""
+    P = np.asarray(points, float)
+    a, b, c = np.roll(P, 1, axis=0), P, np.roll(P, -1, axis=0)
+    ab, bc, ac = b - a, c - b, c - a
+    cross = ab[:, 0] * bc[:, 1] - ab[:, 1] * bc[:, 0]
+    den = np.hypot(*ab.T) * np.hypot(*bc.T) * np.hypot(*ac.T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(den > 0, 2.0 * cross / den, np.nan)
+    if not closed:
+        k[0] = k[-1] = np.nan
+    return k
+
+
+# ------------------------------------------------------------------------------------ the track
+
+
+@dataclass
+class CenterlineReport:
+    """What the loader measured (lengths in m, curvature in 1/m, stations along the smoothed path)."""
+
+    file: str
+    axes: str
+    closed: bool
+    closed_decided_from_data: bool
+    n_points: int
+    dropped_repeated_first_point: bool
+    closing_gap_m: float
+    median_point_spacing_m: float
+    length_m: float
+    polygon_length_m: float
+    degree: int
+    smoothing_m: float | None
+    spline_s: float
+    ds_m: float
+    max_abs_curvature_1_m: float
+    station_of_max_curvature_m: float
+    min_radius_m: float
+    max_curvature_bend: str
+    raw_max_abs_curvature_1_m: float
+    raw_max_curvature_row: int
+    deviation_max_m: float
+    deviation_max_row: int
+    deviation_max_station_m: float
+    deviation_rms_m: float
+    has_widths: bool
+    min_width_right_m: float | None = None
+    min_width_left_m: float | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+    def lines(self) -> list[str]:
+        """A short human-readable account."""
+        out = [f"{self.file}: {self.n_points} points ({'closed' if self.closed else 'open'}"
+               f"{', decided from the data' if self.closed_decided_from_data else ''}), axes {self.axes}",
+               f"length {self.length_m:.1f} m (polygon {self.polygon_length_m:.1f} m), median point spacing "
+               f"{self.median_point_spacing_m:.2f} m",
+               f"smoothing: degree {self.degree}, " + (f"{self.smoothing_m:g} m RMS" if self.smoothing_m is not None
+                                                        else "given") + f" (scipy s = {self.spline_s:.4g})",
+               f"max |curvature| {self.max_abs_curvature_1_m:.4f} 1/m (radius {self.min_radius_m:.2f} m, "
+               f"{self.max_curvature_bend}-hand) at station {self.station_of_max_curvature_m:.1f} m; "
+               f"raw three-point {self.raw_max_abs_curvature_1_m:.4f} 1/m at row {self.raw_max_curvature_row}",
+               f"deviation of the smoothed path from the points: max {self.deviation_max_m:.3f} m at row "
+               f"{self.deviation_max_row} (station {self.deviation_max_station_m:.1f} m), RMS {self.deviation_rms_m:.3f} m"]
+        if self.has_widths:
+            out.append(f"track widths: right >= {self.min_width_right_m:.2f} m, left >= {self.min_width_left_m:.2f} m")
+        out += [f"warning: {w}" for w in self.warnings]
+        return out
+
+
+@dataclass
+class CenterlineTrack:
+    """A loaded centreline: the smoothed Path (north-east frame), the widths on its stations and the
+    given points with what the loader measured on them."""
+
+    path: Path
+    report: CenterlineReport
+    points: np.ndarray                 # (m, 2) given points, north-east, in driving order
+    rows: np.ndarray                   # file line of each point
+    point_station: np.ndarray          # station of each point's projection on the smoothed path
+    deviation: np.ndarray              # signed distance of each point from the smoothed path (+ right)
+    raw_curvature: np.ndarray          # three-point curvature at each point (NaN at open ends)
+    point_widths: np.ndarray | None    # (m, 2) right, left as given (sides in driving order)
+    w_right: np.ndarray | None         # on path.s
+    w_left: np.ndarray | None
+
+    @property
+    def has_widths(self) -> bool:
+        return self.w_right is not None
+
+    def widths_at(self, s) -> tuple[np.ndarray, np.ndarray]:
+        """(right, left) track width at station(s) s (wrapped on a closed track, clipped on an open one)."""
+        if not self.has_widths:
+            raise ValueError(f"{self.report.file}: the centreline has no track widths "
+                             f"(columns {', '.join(WIDTH_COLUMNS)})")
+        sw = self.path._wrap(s)
+        return np.interp(sw, self.path.s, self.w_right), np.interp(sw, self.path.s, self.w_left)
+
+    def edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Right and left track edges on the path's stations, each (n, 2) north-east."""
+        if not self.has_widths:
+            raise ValueError(f"{self.report.file}: the centreline has no track widths")
+        p = self.path
+        nx, ny = -np.sin(p.psi), np.cos(p.psi)   # unit vector to the right of the path
+        right = np.column_stack([p.x + self.w_right * nx, p.y + self.w_right * ny])
+        left = np.column_stack([p.x - self.w_left * nx, p.y - self.w_left * ny])
+        return right, left
+
+
+def _arc_length_table(tck, m_intervals: int) -> tuple[np.ndarray, np.ndarray]:
+    """Dense parameter grid and the arc length along it (composite Simpson on each pair of cells)."""
+    n = 2 * SAMPLES_PER_INTERVAL * max(m_intervals, 1)
+    u = np.linspace(0.0, 1.0, n + 1)
+    dx, dy = splev(u, tck, der=1)
+    speed = np.hypot(dx, dy)
+    h = u[1] - u[0]
+    # Simpson on [u_2k, u_2k+2]; the odd points by the trapezoid-corrected midpoint rule
+    pair = h / 3.0 * (speed[0:-2:2] + 4.0 * speed[1:-1:2] + speed[2::2])
+    s_even = np.concatenate([[0.0], np.cumsum(pair)])
+    s = np.empty(n + 1)
+    s[0::2] = s_even
+    s[1::2] = s_even[:-1] + h / 12.0 * (5.0 * speed[0:-2:2] + 8.0 * speed[1:-1:2] - speed[2::2])
+    return u, s
+
+
+def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool | None = None,
+                    smoothing: float = DEFAULT_SMOOTHING, spline_s: float | None = None,
+                    ds: float = DEFAULT_DS, degree: int = DEFAULT_DEGREE, reverse: bool = False) -> CenterlineTrack:
+    """Reads a centreline CSV (see the module doc) and returns the smoothed track.
+
+    axes: "x_east_y_north" (default) or "x_north_y_east"; closed: None decides from the data;
+    smoothing: RMS distance [m] the spline may keep from the points (ignored when spline_s, scipy's s,
+    is given); ds: station step [m] of the Path; degree: spline degree (3 or 5);
+    reverse: drive the rows in reverse order (the widths' sides swap).
+    """
+    file = FilePath(path)
+    if axes not in AXES:
+        raise ValueError(f"unknown axes {axes!r}: choose one of {', '.join(AXES)}")
+    if degree not in (3, 5):
+        raise ValueError(f"spline degree must be 3 or 5, got {degree}")
+    if not (ds > 0 and math.isfinite(ds)):
+        raise ValueError(f"station step ds must be positive, got {ds}")
+    if spline_s is None and not (smoothing >= 0 and math.isfinite(smoothing)):
+        raise ValueError(f"smoothing must be a finite RMS distance >= 0 m, got {smoothing}")
+    if spline_s is not None and not (spline_s >= 0 and math.isfinite(spline_s)):
+        raise ValueError(f"spline_s must be finite and >= 0, got {spline_s}")
+    raw = _read(file)
+    pts = to_ned(raw.points, axes)
+    rows = raw.rows
+    widths = raw.widths
+    if reverse:
+        pts, rows = pts[::-1].copy(), rows[::-1].copy()
+        widths = None if widths is None else widths[::-1, ::-1].copy()  # right <-> left
+    m = len(pts)
+    if m < 3:
+        raise CenterlineError(file, f"{m} point(s); a centreline needs at least {degree + 1} points (open) or "
+                                    f"{degree + 2} (closed) for a degree-{degree} spline", column=POINT_COLUMNS,
+                              row=_row_range(np.sort(rows)) if m else "none (no data rows)")
+    gaps = np.hypot(*np.diff(pts, axis=0).T)
+    dup = np.flatnonzero(gaps < DUPLICATE_TOLERANCE)
+    if dup.size:
+        i = int(dup[0])
+        r0, r1 = sorted((int(rows[i]), int(rows[i + 1])))
+        raise CenterlineError(file, f"rows {r0} and {r1} are the same point ({gaps[i] * 1000:.3g} mm apart); "
+                                    f"remove one", column=POINT_COLUMNS, row=r1)
+    spacing = float(np.median(gaps))
+    gap_close = float(np.hypot(*(pts[-1] - pts[0])))
+    decided = closed is None
+    if decided:
+        closed = gap_close <= CLOSED_GAP_FACTOR * spacing
+    dropped = False
+    if closed and gap_close < DUPLICATE_TOLERANCE:
+        pts, rows = pts[:-1], rows[:-1]
+        widths = None if widths is None else widths[:-1]
+        dropped, m = True, m - 1
+        gap_close = float(np.hypot(*(pts[-1] - pts[0])))
+    need = degree + 2 if closed else degree + 1
+    if m < need:
+        raise CenterlineError(file, f"{m} points; a {'closed' if closed else 'open'} centreline needs at least "
+                                    f"{need} for a degree-{degree} spline", column=POINT_COLUMNS,
+                              row=_row_range(np.sort(rows)))
+    hit = find_self_intersection(pts, closed)
+    if hit is not None:
+        i, j = hit
+        a = (int(rows[i]), int(rows[(i + 1) % m]))
+        b = (int(rows[j]), int(rows[(j + 1) % m]))
+        raise CenterlineError(file, f"the centreline crosses itself: the segment from row {a[0]} to row {a[1]} "
+                                    f"meets the segment from row {b[0]} to row {b[1]}",
+                              column=POINT_COLUMNS, row=f"{a[0]} and {b[0]}")
+    warn: list[str] = []
+    if closed and gap_close > 3.0 * spacing:
+        warn.append(f"closed, but the last point is {gap_close:.1f} m from the first ({spacing:.1f} m median spacing): "
+                    f"the spline bridges the gap")
+
+    # -- the smoothing spline (chord-length parameter)
+    data = np.vstack([pts, pts[:1]]) if closed else pts
+    chord = np.hypot(*np.diff(data, axis=0).T)
+    u_pts = np.concatenate([[0.0], np.cumsum(chord)])
+    polygon_length = float(u_pts[-1])
+    u_pts /= polygon_length
+    s_fit = float(m * smoothing**2) if spline_s is None else float(spline_s)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (tck, _), fp, ier, msg = splprep([data[:, 0], data[:, 1]], u=u_pts, s=s_fit, k=degree,
+                                         per=1 if closed else 0, full_output=1, quiet=1)
+    if ier >= 10:
+        raise CenterlineError(file, f"the smoothing spline could not be fitted ({msg})", column=POINT_COLUMNS)
+    if ier > 0:
+        warn.append(f"spline fit: {msg.strip()}")
+
+    # -- resample at a uniform station step
+    u_dense, s_dense = _arc_length_table(tck, len(data) - 1)
+    length = float(s_dense[-1])
+    n = max(2, int(math.ceil(length / ds)))
+    st = np.linspace(0.0, length, n + 1)
+    u = np.interp(st, s_dense, u_dense)
+    x, y = (np.asarray(c) for c in splev(u, tck))
+    dx, dy = (np.asarray(c) for c in splev(u, tck, der=1))
+    ddx, ddy = (np.asarray(c) for c in splev(u, tck, der=2))
+    if closed:
+        x[-1], y[-1], dx[-1], dy[-1], ddx[-1], ddy[-1] = x[0], y[0], dx[0], dy[0], ddx[0], ddy[0]
+    speed = np.hypot(dx, dy)
+    psi = np.unwrap(np.arctan2(dy, dx))                 # heading from north, positive turning right
+    kappa = (dx * ddy - dy * ddx) / speed**3            # d psi / d s, positive in a right-hand bend
+    path = Path(st, x, y, psi, kappa, bool(closed), "")
+
+    # -- the points against the smoothed path
+    s_hint = np.interp(u_pts[:m], u_dense, s_dense)
+    p_st = np.empty(m)
+    dev = np.empty(m)
+    for k in range(m):
+        p_st[k], dev[k] = path.project(float(pts[k, 0]), float(pts[k, 1]), float(s_hint[k]), window=4.0 * spacing + 10.0)
+    raw_k = three_point_curvature(pts, bool(closed))
+    w_right = w_left = None
+    if widths is not None:
+        if closed:
+            w_right = np.interp(st, p_st, widths[:, 0], period=length)
+            w_left = np.interp(st, p_st, widths[:, 1], period=length)
+        else:
+            order = np.argsort(p_st, kind="stable")
+            w_right = np.interp(st, p_st[order], widths[order, 0])
+            w_left = np.interp(st, p_st[order], widths[order, 1])
+
+    i_k = int(np.argmax(np.abs(kappa)))
+    i_d = int(np.argmax(np.abs(dev)))
+    i_r = int(np.nanargmax(np.abs(raw_k)))
+    if widths is not None:
+        inner = np.where(kappa > 0, w_right, w_left)
+        fold = np.flatnonzero(inner * np.abs(kappa) >= 1.0)
+        if fold.size:
+            warn.append(f"the inner track edge folds over itself (width {inner[fold[0]]:.2f} m >= radius "
+                        f"{1.0 / abs(kappa[fold[0]]):.2f} m) at station {st[fold[0]]:.1f} m")
+        half = 0.5 * np.minimum(widths[:, 0], widths[:, 1])
+        far = np.flatnonzero(np.abs(dev) > np.maximum(half, 1e-9))
+        if far.size:
+            k = int(far[np.argmax(np.abs(dev[far]))])
+            warn.append(f"the smoothed path is {abs(dev[k]):.2f} m from the point of row {int(rows[k])}, more than half "
+                        f"its narrower track width: less smoothing?")
+    report = CenterlineReport(
+        file=str(file), axes=axes, closed=bool(closed), closed_decided_from_data=decided, n_points=m,
+        dropped_repeated_first_point=dropped, closing_gap_m=gap_close, median_point_spacing_m=spacing,
+        length_m=length, polygon_length_m=polygon_length if closed else float(np.sum(gaps)), degree=degree,
+        smoothing_m=float(smoothing) if spline_s is None else None, spline_s=s_fit, ds_m=float(st[1] - st[0]),
+        max_abs_curvature_1_m=float(abs(kappa[i_k])), station_of_max_curvature_m=float(st[i_k]),
+        min_radius_m=float(1.0 / abs(kappa[i_k])) if kappa[i_k] != 0 else math.inf,
+        max_curvature_bend="right" if kappa[i_k] > 0 else "left",
+        raw_max_abs_curvature_1_m=float(abs(raw_k[i_r])), raw_max_curvature_row=int(rows[i_r]),
+        deviation_max_m=float(abs(dev[i_d])), deviation_max_row=int(rows[i_d]),
+        deviation_max_station_m=float(p_st[i_d]), deviation_rms_m=float(np.sqrt(np.mean(dev**2))),
+        has_widths=widths is not None,
+        min_width_right_m=None if widths is None else float(widths[:, 0].min()),
+        min_width_left_m=None if widths is None else float(widths[:, 1].min()),
+        warnings=warn)
+    desc = (f"centreline {file.name} ({m} points, {'closed' if closed else 'open'}, axes {axes}"
+            f"{', reversed' if reverse else ''}; degree-{degree} smoothing spline, "
+            + (f"{smoothing:g} m RMS" if spline_s is None else f"s = {spline_s:g}")
+            + f"): {length:.1f} m, max |curvature| {report.max_abs_curvature_1_m:.4f} 1/m (R {report.min_radius_m:.1f} m) "
+              f"at station {report.station_of_max_curvature_m:.1f} m, deviation from the points max "
+              f"{report.deviation_max_m:.3f} m (row {report.deviation_max_row}), RMS {report.deviation_rms_m:.3f} m")
+    path = Path(st, x, y, psi, kappa, bool(closed), desc)
+    return CenterlineTrack(path=path, report=report, points=pts, rows=rows, point_station=p_st, deviation=dev,
+                           raw_curvature=raw_k, point_widths=widths, w_right=w_right, w_left=w_left)
+
+
+# ------------------------------------------------------------------------------- track limits
+
+
+@dataclass
+class Excursion:
+    """One stretch of the trajectory outside the track (stations on the track, wrapped on a closed one)."""
+
+    first_sample: int
+    last_sample: int
+    station_start_m: float
+    station_end_m: float
+    side: str                  # "right", "left" or "both"
+    max_excursion_m: float     # how far beyond the edge (car half width included)
+    station_of_max_m: float
+    sample_of_max: int
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class TrackLimitsReport:
+    """Whether a trajectory stays within the track widths; excursions beyond an edge are positive."""
+
+    within: bool
+    half_width_m: float
+    n_samples: int
+    n_outside: int
+    max_excursion_m: float
+    station_of_max_excursion_m: float
+    sample_of_max_excursion: int
+    side_of_max_excursion: str | None
+    min_margin_m: float               # smallest distance left to an edge (negative: outside)
+    station_of_min_margin_m: float
+    samples_beyond_ends: int          # open track: samples projected before its start or past its end
+    excursions: list[Excursion]
+    station: np.ndarray = field(repr=False)   # per sample, continuous over laps
+    offset: np.ndarray = field(repr=False)    # per sample, + right of the centreline
+    excursion: np.ndarray = field(repr=False)  # per sample, >= 0
+
+    def as_dict(self) -> dict:
+        d = {k: v for k, v in self.__dict__.items() if not isinstance(v, np.ndarray)}
+        d["excursions"] = [e.as_dict() for e in self.excursions]
+        return d
+
+    def lines(self) -> list[str]:
+        if self.within:
+            return [f"within the track limits (car half width {self.half_width_m:g} m): smallest margin "
+                    f"{self.min_margin_m:.2f} m at station {self.station_of_min_margin_m:.1f} m"]
+        out = [f"leaves the track in {len(self.excursions)} place(s) ({self.n_outside} of {self.n_samples} samples, "
+               f"car half width {self.half_width_m:g} m); furthest {self.max_excursion_m:.2f} m beyond the "
+               f"{self.side_of_max_excursion} edge at station {self.station_of_max_excursion_m:.1f} m"]
+        out += [f"  stations {e.station_start_m:.1f}-{e.station_end_m:.1f} m ({e.side}): up to {e.max_excursion_m:.2f} m "
+                f"at {e.station_of_max_m:.1f} m" for e in self.excursions]
+        return out
+
+
+def track_limits(track: CenterlineTrack, X: np.ndarray, half_width: float = 0.0, s0: float | None = None,
+                 window: float = 25.0) -> TrackLimitsReport:
+    """Whether the trajectory's rear contact point (X[:, 0] north, X[:, 1] east) keeps within the track.
+
+    A sample is outside when its lateral offset from the centreline, plus `half_width` (the car's half
+    width, so that the whole car must stay on the track), exceeds the width on that side. The samples
+    are projected on the smoothed centreline one after the other (harness.manoeuvres.Path.project_many,
+    each search within +-window metres of the previous station; s0 seeds the first, None searches the
+    whole track). On an open track, samples projected beyond its ends are counted in
+    samples_beyond_ends and judged against the end widths.
+    """
+    if not track.has_widths:
+        raise ValueError(f"{track.report.file}: no track widths (columns {', '.join(WIDTH_COLUMNS)}), "
+                         f"so no track limits to check")
+    X = np.asarray(X, float)
+    if X.ndim != 2 or X.shape[1] < 2 or X.shape[0] < 1:
+        raise ValueError(f"trajectory must be an (n, >=2) array of states (x north, y east first), got shape {X.shape}")
+    bad = np.flatnonzero(~np.isfinite(X[:, :2]).all(axis=1))
+    if bad.size:
+        raise ValueError(f"trajectory sample {int(bad[0])} has a non-finite position {X[bad[0], :2].tolist()}")
+    if not (half_width >= 0 and math.isfinite(half_width)):
+        raise ValueError(f"half_width must be >= 0 m, got {half_width}")
+    p = track.path
+    st, off = p.project_many(X[:, 0], X[:, 1], s0=s0, window=window)
+    s_on = np.mod(st, p.length) if p.closed else st
+    beyond = 0 if p.closed else int(np.sum((st < 0) | (st > p.length)))
+    w_r, w_l = track.widths_at(s_on)
+    over_r = off + half_width - w_r      # > 0: beyond the right edge
+    over_l = -off + half_width - w_l     # > 0: beyond the left edge
+    worst = np.maximum(over_r, over_l)
+    exc = np.maximum(worst, 0.0)
+    outside = worst > 0
+    excursions: list[Excursion] = []
+    idx = np.flatnonzero(outside)
+    if idx.size:
+        breaks = np.flatnonzero(np.diff(idx) > 1)
+        starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+        ends = np.concatenate([idx[breaks], [idx[-1]]])
+        for a, b in zip(starts, ends):
+            seg = slice(int(a), int(b) + 1)
+            k = int(a) + int(np.argmax(exc[seg]))
+            r_side, l_side = bool(np.any(over_r[seg] > 0)), bool(np.any(over_l[seg] > 0))
+            excursions.append(Excursion(int(a), int(b), float(s_on[a]), float(s_on[b]),
+                                        "both" if r_side and l_side else ("right" if r_side else "left"),
+                                        float(exc[k]), float(s_on[k]), k))
+    k_max = int(np.argmax(exc))
+    k_min = int(np.argmax(worst))
+    return TrackLimitsReport(
+        within=not idx.size, half_width_m=float(half_width), n_samples=len(X), n_outside=int(idx.size),
+        max_excursion_m=float(exc[k_max]), station_of_max_excursion_m=float(s_on[k_max]),
+        sample_of_max_excursion=k_max,
+        side_of_max_excursion=(("right" if over_r[k_max] >= over_l[k_max] else "left") if idx.size else None),
+        min_margin_m=float(-worst[k_min]), station_of_min_margin_m=float(s_on[k_min]),
+        samples_beyond_ends=beyond, excursions=excursions, station=st, offset=off, excursion=exc)
+
+
+# -------------------------------------------------------------------------------------- plots
+
+
+def plot_centerline(track: CenterlineTrack, out: str | FilePath, trajectory: np.ndarray | None = None,
+                    limits: TrackLimitsReport | None = None, title: str | None = None) -> FilePath:
+    """PNG with the track from above (north up, east right: given points, smoothed centreline, edges,
+    the point of max curvature; optionally a trajectory and where it leaves the track) and the curvature
+    against station (three-point curvature of the given points, the smoothed path's). Returns `out`."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = FilePath(out)
+    p, r = track.path, track.report
+    fig, (ax, axk) = plt.subplots(1, 2, figsize=(14, 6.5), gridspec_kw={"width_ratios": [1, 1.25]})
+    if track.has_widths:
+        right, left = track.edges()
+        ax.plot(right[:, 1], right[:, 0], color="0.35", lw=0.8, label="track edges")
+        ax.plot(left[:, 1], left[:, 0], color="0.35", lw=0.8)
+    ax.plot(p.y, p.x, color="tab:blue", lw=1.0, label="smoothed centreline")
+    ax.plot(track.points[:, 1], track.points[:, 0], ".", color="tab:orange", ms=2.5, label="given points")
+    ax.annotate("start", (p.y[0], p.x[0]), xytext=(6, 6), textcoords="offset points", fontsize=8)
+    k0 = min(len(p.s) - 1, max(1, int(round(10.0 / max(r.ds_m, 1e-9)))))
+    ax.annotate("", xy=(p.y[k0], p.x[k0]), xytext=(p.y[0], p.x[0]), arrowprops={"arrowstyle": "->", "color": "k"})
+    xm, ym = p.position_at(r.station_of_max_curvature_m)
+    ax.plot([ym], [xm], "o", mfc="none", mec="tab:red", ms=9, label=f"max |curvature| (R {r.min_radius_m:.1f} m)")
+    if trajectory is not None:
+        T = np.asarray(trajectory, float)
+        ax.plot(T[:, 1], T[:, 0], color="tab:green", lw=0.9, label="trajectory")
+        if limits is not None and limits.n_outside:
+            o = limits.excursion > 0
+            ax.plot(T[o, 1], T[o, 0], "x", color="tab:red", ms=4, label="outside the track")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("track from above")
+    ok = np.isfinite(track.raw_curvature)
+    axk.plot(track.point_station[ok], track.raw_curvature[ok], ".", color="tab:orange", ms=3,
+             label="given points (three-point circle)")
+    axk.plot(p.s, p.kappa, color="tab:blue", lw=1.0, label="smoothed path")
+    axk.axhline(0.0, color="0.6", lw=0.5)
+    axk.plot([r.station_of_max_curvature_m], [p.curvature_at(r.station_of_max_curvature_m)], "o", mfc="none",
+             mec="tab:red", ms=9)
+    axk.set_xlabel("station [m]")
+    axk.set_ylabel("curvature [1/m] (+ right-hand bend)")
+    axk.set_title(f"max |curvature| {r.max_abs_curvature_1_m:.4f} 1/m at {r.station_of_max_curvature_m:.0f} m; "
+                  f"deviation max {r.deviation_max_m:.3f} m, RMS {r.deviation_rms_m:.3f} m", fontsize=9)
+    axk.legend(fontsize=8)
+    fig.suptitle(title or f"{FilePath(r.file).name}: {r.length_m:.0f} m, "
+                 + (f"smoothing {r.smoothing_m:g} m RMS" if r.smoothing_m is not None else f"s = {r.spline_s:g}"))
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
