@@ -104,6 +104,7 @@ class _RawCenterline:
     points: np.ndarray          # (m, 2) in the file's axes
     widths: np.ndarray | None   # (m, 2): right, left
     rows: np.ndarray            # line number of every point
+    header_row: int
 
 
 def _split(line: str) -> list[str]:
@@ -189,7 +190,7 @@ def _read(file: FilePath) -> _RawCenterline:
         values.append(vals)
         rows.append(row)
     data = np.array(values, float).reshape(len(values), len(wanted))
-    return _RawCenterline(file, data[:, :2], data[:, 2:4] if all(have_w) else None, np.array(rows, int))
+    return _RawCenterline(file, data[:, :2], data[:, 2:4] if all(have_w) else None, np.array(rows, int), header_row)
 
 
 def to_ned(points: np.ndarray, axes: str) -> np.ndarray:
@@ -408,10 +409,13 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         pts, rows = pts[::-1].copy(), rows[::-1].copy()
         widths = None if widths is None else widths[::-1, ::-1].copy()  # right <-> left
     m = len(pts)
+    if m == 0:
+        raise CenterlineError(file, f"no data rows after the header; a centreline needs at least {degree + 1} "
+                                    f"points (open) or {degree + 2} (closed)", column=POINT_COLUMNS, row=raw.header_row)
     if m < 3:
         raise CenterlineError(file, f"{m} point(s); a centreline needs at least {degree + 1} points (open) or "
                                     f"{degree + 2} (closed) for a degree-{degree} spline", column=POINT_COLUMNS,
-                              row=_row_range(np.sort(rows)) if m else "none (no data rows)")
+                              row=_row_range(np.sort(rows)))
     gaps = np.hypot(*np.diff(pts, axis=0).T)
     dup = np.flatnonzero(gaps < DUPLICATE_TOLERANCE)
     if dup.size:
@@ -432,7 +436,7 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         gap_close = float(np.hypot(*(pts[-1] - pts[0])))
     need = degree + 2 if closed else degree + 1
     if m < need:
-        raise CenterlineError(file, f"{m} points; a {'closed' if closed else 'open'} centreline needs at least "
+        raise CenterlineError(file, f"{m} points; {'a closed' if closed else 'an open'} centreline needs at least "
                                     f"{need} for a degree-{degree} spline", column=POINT_COLUMNS,
                               row=_row_range(np.sort(rows)))
     hit = find_self_intersection(pts, closed)
@@ -619,6 +623,8 @@ def track_limits(track: CenterlineTrack, X: np.ndarray, half_width: float = 0.0,
         raise ValueError(f"half_width must be >= 0 m, got {half_width}")
     p = track.path
     st, off = p.project_many(X[:, 0], X[:, 1], s0=s0, window=window)
+    if p.closed:  # the first sample's station in [0, length) (a point at station 0 projects to the closing end)
+        st = st - p.length * math.floor(st[0] / p.length + 1e-12)
     s_on = np.mod(st, p.length) if p.closed else st
     beyond = 0 if p.closed else int(np.sum((st < 0) | (st > p.length)))
     w_r, w_l = track.widths_at(s_on)
