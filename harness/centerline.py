@@ -115,6 +115,14 @@ def _name(cell: str) -> str:
     return cell.strip().strip('"').strip().lower()
 
 
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
+
+
 def _read(file: FilePath) -> _RawCenterline:
     if not file.exists():
         raise CenterlineError(file, "file not found")
@@ -152,8 +160,13 @@ def _read(file: FilePath) -> _RawCenterline:
         seen.add(name)
     for col in POINT_COLUMNS:
         if col not in names:
+            if all(_is_number(n) for n in names):
+                raise CenterlineError(file, f"missing column: no header row (row {header_row} holds numbers); "
+                                            f"expected a header row naming the columns {expected}",
+                                      column=col, row=header_row)
+            hint = "; the file must be comma separated" if any(";" in n or "\t" in n for n in names) else ""
             raise CenterlineError(file, f"missing column (the header names {', '.join(repr(n) for n in names)}; "
-                                        f"expected {expected})", column=col, row=header_row)
+                                        f"expected {expected}{hint})", column=col, row=header_row)
     have_w = [c in names for c in WIDTH_COLUMNS]
     if any(have_w) and not all(have_w):
         missing = WIDTH_COLUMNS[have_w.index(False)]
@@ -490,6 +503,8 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
     dev = np.empty(m)
     for k in range(m):
         p_st[k], dev[k] = path.project(float(pts[k, 0]), float(pts[k, 1]), float(s_hint[k]), window=4.0 * spacing + 10.0)
+    if closed:  # a point at station 0 projects onto the closing end of the path
+        p_st = np.mod(p_st, length)
     raw_k = three_point_curvature(pts, bool(closed))
     w_right = w_left = None
     if widths is not None:

@@ -55,6 +55,8 @@ def test_circle_curvature_length_and_closure(tmp_path):
     assert tr.report.closed and tr.report.closed_decided_from_data
     # counter-clockwise seen from above = a left-hand bend: negative curvature in the FMU's frame
     assert np.allclose(p.kappa, -1.0 / R, rtol=1e-4)
+    assert tr.point_station[0] == pytest.approx(0.0, abs=1e-9)
+    assert np.all(np.diff(tr.point_station) > 0)
     # the default smoothing (1 cm RMS) lets the spline's few knots ripple the curvature (0.5 % measured)
     default = load_centerline(f)
     assert np.allclose(default.path.kappa, -1.0 / R, rtol=0.01)
@@ -261,6 +263,8 @@ def test_missing_column(tmp_path):
     _expect(_file(tmp_path, ["", "# comment", "# x_m,y_m,w_tr_right_m"] + GOOD_ROWS), "w_tr_left_m", 3,
             "need both")
     _expect(_file(tmp_path, ["x_m,y_m,x_m"] + GOOD_ROWS), "x_m", 1, "appears twice")
+    _expect(_file(tmp_path, GOOD_ROWS), "x_m", 1, "no header row (row 1 holds numbers)")
+    _expect(_file(tmp_path, ["x_m;y_m"] + [r.replace(",", ";") for r in GOOD_ROWS]), "x_m", 1, "comma separated")
 
 
 def test_too_few_points(tmp_path):
