@@ -32,7 +32,15 @@ Smoothing: the points are fitted with a parametric smoothing spline of degree `d
 so that the curvature is twice continuously differentiable) in chord-length parameter, periodic for a
 closed centreline (scipy.interpolate.splprep, per=1). `smoothing` is the RMS distance [m] the spline
 may keep from the points (scipy's bound on the sum of squared residuals is then
-s = n_points * smoothing^2); `spline_s` gives scipy's s directly instead. smoothing=0 interpolates.
+s = n_points * smoothing^2); `spline_s` gives scipy's s directly instead; smoothing=0 interpolates.
+The default, smoothing="auto", uses the points' own noise level (`estimate_noise`: the robust spread
+of their fifth differences). On the hairpin circuit with noise of 1 to 20 cm added to the points
+(benchmarks/centerline_smoothing.py, seed 7) the estimate came within 9 % of the noise, and the
+curvature's RMS error was 2.6 to 10 times smaller than with interpolation and at most 1.2 times that
+of the best of 26 fixed settings; on the clean file the estimate is 0.4 mm (the file rounds to the
+millimetre), so the fit nearly interpolates. scipy places the knots itself
+(as few as the bound allows), so a smoothing larger than the noise ripples the curvature: judge it
+with `plot_centerline`.
 The spline is resampled at a uniform station step `ds` into a Path whose heading and curvature are
 the spline's exact derivatives: kappa = (x' y'' - y' x'') / |r'|^3 in the north-east frame. The
 track widths are interpolated linearly by station between the rows (periodically on a closed track).
@@ -69,7 +77,7 @@ POINT_COLUMNS: tuple[str, str] = ("x_m", "y_m")
 WIDTH_COLUMNS: tuple[str, str] = ("w_tr_right_m", "w_tr_left_m")
 DUPLICATE_TOLERANCE = 1e-3   # m: consecutive points closer than this are the same point
 CLOSED_GAP_FACTOR = 1.5      # closed when the last-to-first gap <= this x the median point spacing
-DEFAULT_SMOOTHING = 0.01     # m RMS distance of the spline from the points
+DEFAULT_SMOOTHING = "auto"   # the points' noise level (estimate_noise), or an RMS distance in m
 DEFAULT_DEGREE = 5
 DEFAULT_DS = 0.1             # m, station step of the resampled Path
 SAMPLES_PER_INTERVAL = 64    # arc-length quadrature points per interval between given points
@@ -265,6 +273,20 @@ def find_self_intersection(points: np.ndarray, closed: bool) -> tuple[int, int] 
     return None
 
 
+def estimate_noise(points: np.ndarray, closed: bool) -> float:
+    """Standard deviation [m] of independent noise in each coordinate of the points, estimated from
+    their fifth differences: noise of deviation sigma gives fifth differences of deviation
+    sigma sqrt(252) (252 = C(10, 5)), while a smooth curve sampled every h metres contributes only
+    about h^5 times its fifth derivative (a circle of radius R: R (h/R)^5, 5e-4 m for R = 50 m,
+    h = 5 m); the median absolute deviation (scaled by 1.4826 to a standard deviation) ignores the few
+    tight corners and curvature steps where that is not small. 0 with fewer than 6 points."""
+    P = np.asarray(points, float)
+    d5 = np.diff(np.vstack([P, P[:5]]) if closed else P, n=5, axis=0).ravel()
+    if d5.size == 0:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(d5 - np.median(d5))) / math.sqrt(252.0))
+
+
 def three_point_curvature(points: np.ndarray, closed: bool) -> np.ndarray:
     """Signed curvature of the circle through every point and its two neighbours (north-east frame:
     positive for a right-hand bend); NaN at the ends of an open polygon."""
@@ -298,7 +320,9 @@ class CenterlineReport:
     length_m: float
     polygon_length_m: float
     degree: int
-    smoothing_m: float | None
+    smoothing_m: float | None        # the RMS distance used (None when spline_s was given)
+    smoothing_auto: bool             # smoothing_m is the noise estimate
+    noise_estimate_m: float          # estimate_noise of the points
     spline_s: float
     ds_m: float
     max_abs_curvature_1_m: float
@@ -325,13 +349,16 @@ class CenterlineReport:
                f"{', decided from the data' if self.closed_decided_from_data else ''}), axes {self.axes}",
                f"length {self.length_m:.1f} m (polygon {self.polygon_length_m:.1f} m), median point spacing "
                f"{self.median_point_spacing_m:.2f} m",
-               f"smoothing: degree {self.degree}, " + (f"{self.smoothing_m:g} m RMS" if self.smoothing_m is not None
-                                                        else "given") + f" (scipy s = {self.spline_s:.4g})",
+               f"smoothing: degree {self.degree}, " + (f"{self.smoothing_m:.3g} m RMS" if self.smoothing_m is not None
+                                                        else "scipy's s given") + f" (scipy s = {self.spline_s:.4g}"
+               + (", auto: the points' noise estimate" if self.smoothing_auto else
+                  f"; the points' noise estimate is {self.noise_estimate_m:.3g} m") + ")",
                f"max |curvature| {self.max_abs_curvature_1_m:.4f} 1/m (radius {self.min_radius_m:.2f} m, "
                f"{self.max_curvature_bend}-hand) at station {self.station_of_max_curvature_m:.1f} m; "
                f"raw three-point {self.raw_max_abs_curvature_1_m:.4f} 1/m at row {self.raw_max_curvature_row}",
                f"deviation of the smoothed path from the points: max {self.deviation_max_m:.3f} m at row "
-               f"{self.deviation_max_row} (station {self.deviation_max_station_m:.1f} m), RMS {self.deviation_rms_m:.3f} m"]
+               f"{self.deviation_max_row} (station {self.deviation_max_station_m:.1f} m), "
+               f"RMS {self.deviation_rms_m:.3f} m"]
         if self.has_widths:
             out.append(f"track widths: right >= {self.min_width_right_m:.2f} m, left >= {self.min_width_left_m:.2f} m")
         out += [f"warning: {w}" for w in self.warnings]
@@ -394,13 +421,14 @@ def _arc_length_table(tck, m_intervals: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool | None = None,
-                    smoothing: float = DEFAULT_SMOOTHING, spline_s: float | None = None,
+                    smoothing: float | str = DEFAULT_SMOOTHING, spline_s: float | None = None,
                     ds: float = DEFAULT_DS, degree: int = DEFAULT_DEGREE, reverse: bool = False) -> CenterlineTrack:
     """Reads a centreline CSV (see the module doc) and returns the smoothed track.
 
     axes: "x_east_y_north" (default) or "x_north_y_east"; closed: None decides from the data;
-    smoothing: RMS distance [m] the spline may keep from the points (ignored when spline_s, scipy's s,
-    is given); ds: station step [m] of the Path; degree: spline degree (3 or 5);
+    smoothing: RMS distance [m] the spline may keep from the points, or "auto" (the points' noise
+    estimate); ignored when spline_s, scipy's s, is given; ds: station step [m] of the Path;
+    degree: spline degree (3 or 5);
     reverse: drive the rows in reverse order (the widths' sides swap).
     """
     file = FilePath(path)
@@ -410,7 +438,10 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         raise ValueError(f"spline degree must be 3 or 5, got {degree}")
     if not (ds > 0 and math.isfinite(ds)):
         raise ValueError(f"station step ds must be positive, got {ds}")
-    if spline_s is None and not (smoothing >= 0 and math.isfinite(smoothing)):
+    auto = isinstance(smoothing, str)
+    if auto and smoothing != "auto":
+        raise ValueError(f"smoothing must be 'auto' or an RMS distance in m, got {smoothing!r}")
+    if not auto and not (smoothing >= 0 and math.isfinite(smoothing)):
         raise ValueError(f"smoothing must be a finite RMS distance >= 0 m, got {smoothing}")
     if spline_s is not None and not (spline_s >= 0 and math.isfinite(spline_s)):
         raise ValueError(f"spline_s must be finite and >= 0, got {spline_s}")
@@ -471,7 +502,9 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
     u_pts = np.concatenate([[0.0], np.cumsum(chord)])
     polygon_length = float(u_pts[-1])
     u_pts /= polygon_length
-    s_fit = float(m * smoothing**2) if spline_s is None else float(spline_s)
+    noise = estimate_noise(pts, bool(closed))
+    smoothing_m = None if spline_s is not None else (noise if auto else float(smoothing))
+    s_fit = float(m * smoothing_m**2) if spline_s is None else float(spline_s)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         (tck, _), fp, ier, msg = splprep([data[:, 0], data[:, 1]], u=u_pts, s=s_fit, k=degree,
@@ -502,7 +535,8 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
     p_st = np.empty(m)
     dev = np.empty(m)
     for k in range(m):
-        p_st[k], dev[k] = path.project(float(pts[k, 0]), float(pts[k, 1]), float(s_hint[k]), window=4.0 * spacing + 10.0)
+        p_st[k], dev[k] = path.project(float(pts[k, 0]), float(pts[k, 1]), float(s_hint[k]),
+                                       window=4.0 * spacing + 10.0)
     if closed:  # a point at station 0 projects onto the closing end of the path
         p_st = np.mod(p_st, length)
     raw_k = three_point_curvature(pts, bool(closed))
@@ -529,13 +563,14 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         far = np.flatnonzero(np.abs(dev) > np.maximum(half, 1e-9))
         if far.size:
             k = int(far[np.argmax(np.abs(dev[far]))])
-            warn.append(f"the smoothed path is {abs(dev[k]):.2f} m from the point of row {int(rows[k])}, more than half "
-                        f"its narrower track width: less smoothing?")
+            warn.append(f"the smoothed path is {abs(dev[k]):.2f} m from the point of row {int(rows[k])}, "
+                        f"more than half its narrower track width: less smoothing?")
     report = CenterlineReport(
         file=str(file), axes=axes, closed=bool(closed), closed_decided_from_data=decided, n_points=m,
         dropped_repeated_first_point=dropped, closing_gap_m=gap_close, median_point_spacing_m=spacing,
         length_m=length, polygon_length_m=polygon_length if closed else float(np.sum(gaps)), degree=degree,
-        smoothing_m=float(smoothing) if spline_s is None else None, spline_s=s_fit, ds_m=float(st[1] - st[0]),
+        smoothing_m=smoothing_m, smoothing_auto=auto and spline_s is None, noise_estimate_m=noise, spline_s=s_fit,
+        ds_m=float(st[1] - st[0]),
         max_abs_curvature_1_m=float(abs(kappa[i_k])), station_of_max_curvature_m=float(st[i_k]),
         min_radius_m=float(1.0 / abs(kappa[i_k])) if kappa[i_k] != 0 else math.inf,
         max_curvature_bend="right" if kappa[i_k] > 0 else "left",
@@ -548,8 +583,9 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         warnings=warn)
     desc = (f"centreline {file.name} ({m} points, {'closed' if closed else 'open'}, axes {axes}"
             f"{', reversed' if reverse else ''}; degree-{degree} smoothing spline, "
-            + (f"{smoothing:g} m RMS" if spline_s is None else f"s = {spline_s:g}")
-            + f"): {length:.1f} m, max |curvature| {report.max_abs_curvature_1_m:.4f} 1/m (R {report.min_radius_m:.1f} m) "
+            + (f"{smoothing_m:.3g} m RMS{' (auto)' if auto else ''}" if spline_s is None else f"s = {spline_s:g}")
+            + f"): {length:.1f} m, max |curvature| {report.max_abs_curvature_1_m:.4f} 1/m "
+              f"(R {report.min_radius_m:.1f} m) "
               f"at station {report.station_of_max_curvature_m:.1f} m, deviation from the points max "
               f"{report.deviation_max_m:.3f} m (row {report.deviation_max_row}), RMS {report.deviation_rms_m:.3f} m")
     path = Path(st, x, y, psi, kappa, bool(closed), desc)
@@ -609,7 +645,8 @@ class TrackLimitsReport:
         out = [f"leaves the track in {len(self.excursions)} place(s) ({self.n_outside} of {self.n_samples} samples, "
                f"car half width {self.half_width_m:g} m); furthest {self.max_excursion_m:.2f} m beyond the "
                f"{self.side_of_max_excursion} edge at station {self.station_of_max_excursion_m:.1f} m"]
-        out += [f"  stations {e.station_start_m:.1f}-{e.station_end_m:.1f} m ({e.side}): up to {e.max_excursion_m:.2f} m "
+        out += [f"  stations {e.station_start_m:.1f}-{e.station_end_m:.1f} m ({e.side}): "
+                f"up to {e.max_excursion_m:.2f} m "
                 f"at {e.station_of_max_m:.1f} m" for e in self.excursions]
         return out
 
@@ -722,7 +759,8 @@ def plot_centerline(track: CenterlineTrack, out: str | FilePath, trajectory: np.
                   f"deviation max {r.deviation_max_m:.3f} m, RMS {r.deviation_rms_m:.3f} m", fontsize=9)
     axk.legend(fontsize=8)
     fig.suptitle(title or f"{FilePath(r.file).name}: {r.length_m:.0f} m, "
-                 + (f"smoothing {r.smoothing_m:g} m RMS" if r.smoothing_m is not None else f"s = {r.spline_s:g}"))
+                 + (f"smoothing {r.smoothing_m:.3g} m RMS" if r.smoothing_m is not None else f"s = {r.spline_s:g}")
+                 + (" (auto)" if r.smoothing_auto else ""))
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -57,11 +57,19 @@ def test_circle_curvature_length_and_closure(tmp_path):
     assert np.allclose(p.kappa, -1.0 / R, rtol=1e-4)
     assert tr.point_station[0] == pytest.approx(0.0, abs=1e-9)
     assert np.all(np.diff(tr.point_station) > 0)
-    # the default smoothing (1 cm RMS) lets the spline's few knots ripple the curvature (0.5 % measured)
+    # the default: the points are exact (6 decimals); the noise estimate is the circle's own fifth
+    # differences, about R (h/R)^5 / sqrt(252), so the fit nearly interpolates
     default = load_centerline(f)
-    assert np.allclose(default.path.kappa, -1.0 / R, rtol=0.01)
-    assert default.report.deviation_rms_m <= 0.0101
-    assert np.trapezoid(default.path.kappa, default.path.s) == pytest.approx(-2 * math.pi, rel=1e-9)
+    h = 2 * math.pi * R / len(circle_xy(R))
+    assert default.report.smoothing_auto and default.report.noise_estimate_m < 1.5 * R * (h / R) ** 5 / math.sqrt(252)
+    # a ripple of the deviation's size (0.08 mm measured) at the knots' spacing (~2 h): 1.1e-4 measured
+    assert default.report.deviation_max_m < 1e-4
+    assert np.allclose(default.path.kappa, -1.0 / R, rtol=1e-4 * (2 * math.pi / (2 * h)) ** 2 * R)
+    # 1 cm RMS: scipy's few knots ripple the curvature (0.5 % measured), its integral stays one turn
+    rippled = load_centerline(f, smoothing=0.01)
+    assert np.allclose(rippled.path.kappa, -1.0 / R, rtol=0.01)
+    assert rippled.report.deviation_rms_m <= 0.0101
+    assert np.trapezoid(rippled.path.kappa, rippled.path.s) == pytest.approx(-2 * math.pi, rel=1e-9)
     assert p.length == pytest.approx(2 * math.pi * R, rel=1e-5)
     assert (p.x[-1], p.y[-1]) == (p.x[0], p.y[0])
     assert np.allclose(np.diff(p.s), p.s[1] - p.s[0])
@@ -97,7 +105,7 @@ def test_ellipse_max_curvature_and_station(tmp_path):
 
 def test_hairpin_circuit_radii_and_widths(circuit_module, tmp_path):
     true_path, arcs = circuit_module.circuit()
-    for smoothing, tol in ((0.0, 0.025), (None, 0.04)):
+    for smoothing, tol in ((0.0, 0.025), (None, 0.025), (0.01, 0.04)):   # measured 2.1 %, 2.1 %, 3.7 %
         kwargs = {} if smoothing is None else {"smoothing": smoothing}
         tr = load_centerline(HAIRPIN_CSV, **kwargs)
         p, r = tr.path, tr.report
@@ -140,6 +148,25 @@ def test_smoothing_reduces_noise_and_reports_deviation(tmp_path):
     # scipy's s given directly: the same fit
     same = load_centerline(f, spline_s=101 * 0.05**2)
     assert np.array_equal(same.path.kappa, smooth.path.kappa)
+
+
+def test_auto_smoothing_follows_the_noise(tmp_path, circuit_module):
+    true_path, _ = circuit_module.circuit()
+    clean = load_centerline(HAIRPIN_CSV)
+    assert clean.report.noise_estimate_m < 1e-3      # the file rounds to the millimetre
+    d = np.loadtxt(HAIRPIN_CSV, delimiter=",", comments="#")
+    d[:, :2] += np.random.default_rng(11).normal(0.0, 0.05, (len(d), 2))
+    f = tmp_path / "noisy.csv"
+    np.savetxt(f, d, delimiter=",", fmt="%.4f", header="x_m,y_m,w_tr_right_m,w_tr_left_m")
+    auto = load_centerline(f)
+    assert auto.report.smoothing_m == auto.report.noise_estimate_m == pytest.approx(0.05, rel=0.15)
+
+    def kappa_error(tr):
+        p = tr.path
+        return np.sqrt(np.mean((p.kappa - true_path.curvature_at(p.s * true_path.length / p.length)) ** 2))
+    assert kappa_error(auto) < kappa_error(load_centerline(f, smoothing=0.0)) / 3
+    with pytest.raises(ValueError, match="'auto' or an RMS distance"):
+        load_centerline(f, smoothing="strong")
 
 
 # ----------------------------------------------------------------------- axes, closed, sides
