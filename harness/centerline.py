@@ -678,7 +678,7 @@ def track_limits(track: CenterlineTrack, X: np.ndarray, half_width: float = 0.0,
     if p.closed:  # the first sample's station in [0, length) (a point at station 0 projects to the closing end)
         st = st - p.length * math.floor(st[0] / p.length + 1e-12)
     s_on = np.mod(st, p.length) if p.closed else st
-    beyond = 0 if p.closed else int(np.sum((st < 0) | (st > p.length)))
+    beyond = 0 if p.closed else int(np.sum((st < -1e-6) | (st > p.length + 1e-6)))
     w_r, w_l = track.widths_at(s_on)
     over_r = off + half_width - w_r      # > 0: beyond the right edge
     over_l = -off + half_width - w_l     # > 0: beyond the left edge

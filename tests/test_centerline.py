@@ -442,3 +442,14 @@ def test_plot(tmp_path):
     X = _offset_trajectory(tr, s, 6.0 * np.exp(-(((s - 300) / 10.0) ** 2)))
     out = plot_centerline(tr, tmp_path / "c.png", X, track_limits(tr, X))
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+
+
+def test_track_limits_on_an_open_track(tmp_path):
+    R = 50.0
+    tr = load_centerline(write_csv(tmp_path / "h.csv", circle_xy(R)[:32], widths=(2.0, 6.0)))
+    assert not tr.path.closed
+    s = np.arange(-10.25, tr.path.length + 10.0, 0.5)   # starts before the track and runs past its end
+    lim = track_limits(tr, _offset_trajectory(tr, s, np.full(len(s), 1.0)))
+    assert lim.within and lim.samples_beyond_ends == int(np.sum((s < 0) | (s > tr.path.length)))
+    assert lim.station[0] == pytest.approx(-10.25, abs=2e-3)   # Path.project: along the first 0.1 m chord
+    assert lim.min_margin_m == pytest.approx(1.0, abs=1e-3)
