@@ -528,6 +528,20 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
     speed = np.hypot(dx, dy)
     psi = np.unwrap(np.arctan2(dy, dx))                 # heading from north, positive turning right
     kappa = (dx * ddy - dy * ddx) / speed**3            # d psi / d s, positive in a right-hand bend
+    bad = np.flatnonzero(~np.isfinite(kappa) | (speed <= 0))
+    if bad.size:
+        k = int(np.argmin(np.abs(u_pts[:m] - u[bad[0]])))
+        raise CenterlineError(file, f"the smoothed centreline has a cusp at station {st[bad[0]]:.1f} m (near this "
+                                    f"row): use less smoothing", column=POINT_COLUMNS, row=int(rows[k]))
+    # the smoothed path, one sample per point spacing, must not cross itself either
+    coarse = np.linspace(0.0, length, max(int(length / spacing), m) + 1)[:-1 if closed else None]
+    cu = np.interp(coarse, s_dense, u_dense)
+    hit = find_self_intersection(np.column_stack(splev(cu, tck)), bool(closed))
+    if hit is not None:
+        ka, kb = (int(np.argmin(np.abs(u_pts[:m] - cu[h]))) for h in hit)
+        raise CenterlineError(file, f"the smoothed centreline crosses itself near stations {coarse[hit[0]]:.1f} m "
+                                    f"and {coarse[hit[1]]:.1f} m: use less smoothing",
+                              column=POINT_COLUMNS, row=f"{int(rows[ka])} and {int(rows[kb])}")
     path = Path(st, x, y, psi, kappa, bool(closed), "")
 
     # -- the points against the smoothed path

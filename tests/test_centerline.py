@@ -453,3 +453,22 @@ def test_track_limits_on_an_open_track(tmp_path):
     assert lim.within and lim.samples_beyond_ends == int(np.sum((s < 0) | (s > tr.path.length)))
     assert lim.station[0] == pytest.approx(-10.25, abs=2e-3)   # Path.project: along the first 0.1 m chord
     assert lim.min_margin_m == pytest.approx(1.0, abs=1e-3)
+
+
+def test_smoothing_too_strong_is_refused(tmp_path):
+    """A paper clip: two 100 m legs 6 m apart joined by 3 m-radius bends. Smoothed by metres, the
+    smoothed path first strays from the points by more than half the track width (a warning), then
+    crosses itself (refused)."""
+    t = np.linspace(0.0, math.pi, 8)
+    bend = np.column_stack([3.0 * np.cos(t), 3.0 * np.sin(t)])
+    legs = np.arange(1, 21) * 5.0
+    xy = np.vstack([np.column_stack([np.full(20, 3.0), -legs[::-1]]), bend,
+                    np.column_stack([np.full(20, -3.0), -legs])])
+    f = write_csv(tmp_path / "clip.csv", xy)
+    assert load_centerline(f, smoothing=0.0, closed=True).report.deviation_max_m < 1e-3
+    strayed = load_centerline(f, smoothing=2.0, closed=True)
+    assert any("more than half its narrower track width" in w for w in strayed.report.warnings)
+    with pytest.raises(CenterlineError) as info:
+        load_centerline(f, smoothing=10.0, closed=True)
+    msg = str(info.value)
+    assert str(f) in msg and "'x_m', 'y_m'" in msg and "rows " in msg and "smoothed centreline crosses itself" in msg
