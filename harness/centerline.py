@@ -80,7 +80,7 @@ CLOSED_GAP_FACTOR = 1.5      # closed when the last-to-first gap <= this x the m
 DEFAULT_SMOOTHING = "auto"   # the points' noise level (estimate_noise), or an RMS distance in m
 DEFAULT_DEGREE = 5
 DEFAULT_DS = 0.1             # m, station step of the resampled Path
-SAMPLES_PER_INTERVAL = 64    # arc-length quadrature points per interval between given points
+SAMPLES_PER_INTERVAL = 16    # arc-length quadrature cells (Simpson pairs) per interval between given points
 
 
 class CenterlineError(ValueError):
