@@ -105,7 +105,7 @@ def test_ellipse_max_curvature_and_station(tmp_path):
 
 def test_hairpin_circuit_radii_and_widths(circuit_module, tmp_path):
     true_path, arcs = circuit_module.circuit()
-    for smoothing, tol in ((0.0, 0.025), (None, 0.025), (0.01, 0.04)):   # measured 2.1 %, 2.1 %, 3.7 %
+    for smoothing, tol in ((0.0, 0.025), (None, 0.025), (0.01, 0.04)):   # measured 2.1 %, 1.6 %, 3.7 %
         kwargs = {} if smoothing is None else {"smoothing": smoothing}
         tr = load_centerline(HAIRPIN_CSV, **kwargs)
         p, r = tr.path, tr.report
