@@ -31,10 +31,10 @@ IntegratorResult dopri5_advance(OdeRightHandSide f, void *ctx, double t0, double
 
     if (f(ctx, t, y, k1)) return INTEGRATOR_MODEL_FAILED;
     mem->evaluations++;
-    /* Work limit (found by tests/c random sequences: with c_y_rear = 1e300 the right-hand side
-     * oscillates on every scale, the controller shrinks the step to nanoseconds and one 11 ms
-     * communication step took 70 s). Give up as for a step-size underflow once the attempted
-     * steps exceed what h_max forces by 10^5 per second of the interval plus 10^5. */
+    /* Work limit: a legal but absurd right-hand side (e.g. c_y_rear = 1e300) oscillates on every
+     * scale and the controller would shrink the step to nanoseconds, so that one communication step
+     * takes minutes. Give up as for a step-size underflow once the attempted steps exceed what
+     * h_max forces by 10^5 per second of the interval plus 10^5. */
     const double budget = 1e5 * (1.0 + (t1 - t0)) + 2.0 * (t1 - t0) / h_max;
     double attempts = 0.0;
     int last = 0;

@@ -52,6 +52,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define S(op) ad_##op
 #define FN(name) name##_ad
 #define VAL(x) ((x).v)
+#define TAN(x) ((x).d)
 #define EVALUATE ltcar_evaluate
 #define EVALUATION CarEvaluation
 #include "ltcar_model_body.h"
@@ -59,6 +60,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef S
 #undef FN
 #undef VAL
+#undef TAN
 #undef EVALUATE
 #undef EVALUATION
 
@@ -67,6 +69,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define S(op) re_##op
 #define FN(name) name##_re
 #define VAL(x) (x)
+#define TAN(x) ((void)(x), 0.0)
 #define EVALUATE ltcar_evaluate_values
 #define EVALUATION CarValues
 #include "ltcar_model_body.h"

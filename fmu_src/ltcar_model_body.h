@@ -2,9 +2,10 @@
  *
  * ltcar_model.c includes this file twice: with SCALAR = ad (value and
  * tangent, for exact directional derivatives) and with SCALAR = double (values
- * only, the fast path of Co-Simulation and fmi2GetDerivatives). S(op) names
- * the scalar operation (ad_op or re_op), FN(name) gives each copy of a
- * function its own name, VAL(x) is the value of x.
+ * only, the fast path of Co-Simulation and Model Exchange derivatives). S(op)
+ * names the scalar operation (ad_op or re_op), FN(name) gives each copy of a
+ * function its own name, VAL(x) is the value of x, TAN(x) its tangent (0 in
+ * the values-only copy).
  *
  * Frames (paper, Section II): body frame at the rear contact point, axes
  * forward-right-down; spatial frame north-east-down. Positive yaw rate,
@@ -54,6 +55,18 @@ static void FN(tire_force_coefficients)(const TireCoefficients *t, LtcarVariant 
     *mu_y = S(neg)(S(mul)(fy0, gy));
 }
 
+/* The refusal of a computed variable x that is not finite: its value, or (with tangents) its tangent. */
+static LtcarResult FN(not_finite)(const char *name, SCALAR x, char *msg, size_t msglen)
+{
+    if (!isfinite(VAL(x)))
+        snprintf(msg, msglen, "model evaluation gave a non-finite %s = %g (parameters or states outside the "
+                 "model's numeric range)", name, VAL(x));
+    else
+        snprintf(msg, msglen, "model evaluation gave a non-finite directional derivative of %s (%g): the seed is "
+                 "too large for this point", name, TAN(x));
+    return LTCAR_NOT_FINITE;
+}
+
 /* Solves A z = rhs (n <= 5) by Gaussian elimination with partial pivoting
  * on the values; the tangents follow exactly. Returns the determinant. */
 static SCALAR FN(solve_linear_system)(int n, SCALAR A[5][5], SCALAR rhs[5], SCALAR z[5])
@@ -92,7 +105,7 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
                            char *msg, size_t msglen)
 {
     const double m = p->m, a = p->a, b = p->b, h = p->h, L = p->a + p->b;
-    const SCALAR psi = state[2], v_x = state[3], v_y = state[4], r = state[5];
+    const SCALAR psi = state[2], v_x = state[3], v_y = state[4], yaw_rate = state[5];
     const SCALAR delta = input[0], kappa_front = input[1], kappa_rear = input[2];
 
     /* Slips are undefined at standstill: refuse below v_min */
@@ -103,7 +116,7 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
     }
     /* Front contact-point velocity: body frame (v_x, v_y + L psi_dot), then in the steered wheel frame */
     const SCALAR c_d = S(cos)(delta), s_d = S(sin)(delta);
-    const SCALAR v_fy_body = S(add)(v_y, S(scale)(L, r));
+    const SCALAR v_fy_body = S(add)(v_y, S(scale)(L, yaw_rate));
     const SCALAR v_fx_wheel = S(add)(S(mul)(c_d, v_x), S(mul)(s_d, v_fy_body));
     const SCALAR v_fy_wheel = S(sub)(S(mul)(c_d, v_fy_body), S(mul)(s_d, v_x));
     if (!(VAL(v_fx_wheel) >= p->v_min)) {
@@ -125,15 +138,15 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
      * plus Coriolis plus gravity equals zero. Rows: longitudinal and lateral
      * force balance, yaw and pitch moments about the rear contact point, and
      * vertical force balance (the holonomic contact constraints). */
-    const SCALAR r2 = S(sq)(r);
+    const SCALAR yaw_rate_sq = S(sq)(yaw_rate);
     SCALAR A[5][5], rhs[5], z[5];
     A[0][0] = S(const)(m); A[0][1] = S(const)(0); A[0][2] = S(const)(0); A[0][3] = mu_fx_b; A[0][4] = mu_rx;
     A[1][0] = S(const)(0); A[1][1] = S(const)(m); A[1][2] = S(const)(m * b); A[1][3] = mu_fy_b; A[1][4] = mu_ry;
     A[2][0] = S(const)(0); A[2][1] = S(const)(m * b); A[2][2] = S(const)(p->I_zz + m * b * b);
     A[2][3] = S(scale)(L, mu_fy_b); A[2][4] = S(const)(0);
-    rhs[0] = S(add)(S(scale)(m * b, r2), S(scale)(m, S(mul)(v_y, r)));     /* -(-m b psi'^2 - m v_y psi') */
-    rhs[1] = S(scale)(-m, S(mul)(v_x, r));                                  /* -(m v_x psi') */
-    rhs[2] = S(scale)(-m * b, S(mul)(v_x, r));                              /* -(m b v_x psi') */
+    rhs[0] = S(add)(S(scale)(m * b, yaw_rate_sq), S(scale)(m, S(mul)(v_y, yaw_rate))); /* -(-m b psi'^2 - m v_y psi') */
+    rhs[1] = S(scale)(-m, S(mul)(v_x, yaw_rate));                                      /* -(m v_x psi') */
+    rhs[2] = S(scale)(-m * b, S(mul)(v_x, yaw_rate));                                  /* -(m b v_x psi') */
     if (p->variant == LTCAR_VARIANT_BICYCLE) {
         /* Appendix B: first three rows of (12) with the static normal loads */
         for (int j = 0; j < 5; j++) { A[3][j] = S(const)(j == 3); A[4][j] = S(const)(j == 4); }
@@ -144,7 +157,8 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
         A[4][0] = S(const)(-m * h); A[4][1] = S(const)(0); A[4][2] = S(const)(0); A[4][3] = S(const)(L); A[4][4] = S(const)(0);
         rhs[3] = S(const)(m * p->g);                                          /* -(-m g) */
         /* -((I_xz + m h b) psi'^2 + m h v_y psi' + m g b) */
-        rhs[4] = S(neg)(S(addc)(S(add)(S(scale)(p->I_xz + m * h * b, r2), S(scale)(m * h, S(mul)(v_y, r))), m * p->g * b));
+        rhs[4] = S(neg)(S(addc)(S(add)(S(scale)(p->I_xz + m * h * b, yaw_rate_sq),
+                                       S(scale)(m * h, S(mul)(v_y, yaw_rate))), m * p->g * b));
     }
     const SCALAR det = FN(solve_linear_system)(5, A, rhs, z);
 
@@ -162,14 +176,14 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
     const SCALAR c_psi = S(cos)(psi), s_psi = S(sin)(psi);
     out->der[0] = S(sub)(S(mul)(c_psi, v_x), S(mul)(s_psi, v_y)); /* x' = R_z(psi) (v_x, v_y) */
     out->der[1] = S(add)(S(mul)(s_psi, v_x), S(mul)(c_psi, v_y));
-    out->der[2] = r;
+    out->der[2] = yaw_rate;
     out->der[3] = z[0];
     out->der[4] = z[1];
     out->der[5] = z[2];
     out->v = S(hypot)(v_x, v_y);
     out->beta = beta_rear;
-    out->a_x = S(sub)(z[0], S(mul)(v_y, r)); /* a_x = v_x' - v_y psi' */
-    out->a_y = S(add)(z[1], S(mul)(v_x, r)); /* a_y = v_y' + v_x psi' */
+    out->a_x = S(sub)(z[0], S(mul)(v_y, yaw_rate)); /* a_x = v_x' - v_y psi' */
+    out->a_y = S(add)(z[1], S(mul)(v_x, yaw_rate)); /* a_y = v_y' + v_x psi' */
     out->load_front = S(neg)(z[3]);
     out->load_rear = S(neg)(z[4]);
     out->tire_force_front_x = S(mul)(out->load_front, mu_fx); /* f_x = -f_z mu_x */
@@ -187,11 +201,31 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
     out->det_extended_mass_matrix = det;
     out->axle_lifted = (VAL(out->load_front) < 0.0) || (VAL(out->load_rear) < 0.0);
 
-    for (int i = 0; i < LTCAR_NX; i++) {
-        if (!S(is_finite)(out->der[i])) {
-            snprintf(msg, msglen, "model evaluation gave a non-finite derivative %d (%g)", i, VAL(out->der[i]));
-            return LTCAR_NOT_FINITE;
-        }
-    }
+    /* Every computed variable (and, with tangents, its directional derivative) must be a finite number:
+     * parameters or states far outside the model's range overflow. Names as in modelDescription.xml. */
+#define REQUIRE_FINITE(x, name) if (!S(is_finite)(x)) return FN(not_finite)(name, x, msg, msglen)
+    static const char *const derivative_names[LTCAR_NX] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)",
+                                                           "der(psi_dot)"};
+    for (int i = 0; i < LTCAR_NX; i++) REQUIRE_FINITE(out->der[i], derivative_names[i]);
+    REQUIRE_FINITE(out->v, "v");
+    REQUIRE_FINITE(out->beta, "beta");
+    REQUIRE_FINITE(out->a_x, "a_x");
+    REQUIRE_FINITE(out->a_y, "a_y");
+    REQUIRE_FINITE(out->load_front, "load_front");
+    REQUIRE_FINITE(out->load_rear, "load_rear");
+    REQUIRE_FINITE(out->tire_force_front_x, "tire_force_front_x");
+    REQUIRE_FINITE(out->tire_force_front_y, "tire_force_front_y");
+    REQUIRE_FINITE(out->tire_force_rear_x, "tire_force_rear_x");
+    REQUIRE_FINITE(out->tire_force_rear_y, "tire_force_rear_y");
+    REQUIRE_FINITE(out->beta_front, "beta_front");
+    REQUIRE_FINITE(out->beta_rear, "beta_rear");
+    REQUIRE_FINITE(out->mu_front_x, "mu_front_x");
+    REQUIRE_FINITE(out->mu_front_y, "mu_front_y");
+    REQUIRE_FINITE(out->mu_rear_x, "mu_rear_x");
+    REQUIRE_FINITE(out->mu_rear_y, "mu_rear_y");
+    REQUIRE_FINITE(out->mu_front_x_body, "mu_front_x_body");
+    REQUIRE_FINITE(out->mu_front_y_body, "mu_front_y_body");
+    REQUIRE_FINITE(out->det_extended_mass_matrix, "det_extended_mass_matrix");
+#undef REQUIRE_FINITE
     return LTCAR_OK;
 }
