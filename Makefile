@@ -12,7 +12,10 @@ WARN     := -Wall -Wextra -Wpedantic -Werror
 CFLAGS   := -std=c11 -O2 -fPIC -fvisibility=hidden $(WARN)
 SANFLAGS := -std=c11 -O1 -g -fPIC -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all $(WARN)
 
-MODEL_SRC := fmu_src/ltcar_model.c fmu_src/ltcar_integrator.c fmu_src/fmi2_glue.c
+# the model and the version-neutral instance core, then one front end per FMI version
+MODEL_SRC := fmu_src/ltcar_model.c fmu_src/ltcar_integrator.c fmu_src/ltcar_variables.c fmu_src/instance.c
+FMI2_SRC  := $(MODEL_SRC) fmu_src/fmi2Functions.c
+FMI3_SRC  := $(MODEL_SRC) fmu_src/fmi3Functions.c
 MODEL_HDR := $(wildcard fmu_src/*.h)
 GEN_HDR   := build/generated/model_variables.h
 STAGE     := build/stage
@@ -20,7 +23,7 @@ SO        := $(STAGE)/binaries/linux64/ltcar.so
 FMU       := build/ltcar.fmu
 ASAN_SO   := build/asan/ltcar.so
 
-.PHONY: all venv fmu fmu3 asan test test-c demo bench reference clean
+.PHONY: all venv fmu fmu3 asan asan3 test test-c test-c-fmi3 demo bench reference clean
 
 all: fmu
 
@@ -35,51 +38,55 @@ $(GEN_HDR): modelDescription.xml fmu_src/gen_model_variables.py
 	@mkdir -p $(dir $@)
 	$(PYTHON) fmu_src/gen_model_variables.py $< $@
 
-$(SO): $(MODEL_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAMP)
+$(SO): $(FMI2_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(MODEL_SRC) -o $@ -lm
+	$(CC) $(CFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(FMI2_SRC) -o $@ -lm
 
 fmu: $(FMU)
 $(FMU): $(SO) modelDescription.xml
 	rm -rf $(STAGE)/sources && mkdir -p $(STAGE)/sources
-	cp $(MODEL_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAGE)/sources/
+	cp $(FMI2_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAGE)/sources/
 	cp modelDescription.xml $(STAGE)/
 	rm -f $@ && cd $(STAGE) && ../../$(VPY) -m zipfile -c ../ltcar.fmu modelDescription.xml binaries sources
 
-# FMI 3.0 FMU: the same model sources behind the FMI 3.0 adapter fmu_src/fmi3_glue.c (which compiles
-# fmi2_glue.c into its own translation unit, so only fmi3* symbols are exported). Its modelDescription.xml,
-# sources/buildDescription.xml and the adapter's header are generated from modelDescription.xml.
+# FMI 3.0 FMU: the same model and core behind the FMI 3.0 front end (built with hidden visibility, so only
+# the fmi3* functions are exported). Its modelDescription.xml, sources/buildDescription.xml (listing
+# FMI3_SRC) and the front end's header are generated from modelDescription.xml.
 FMU3       := build/ltcar-fmi3.fmu
 STAGE3     := build/stage3
 GEN3_DIR   := build/fmi3
 GEN3_STAMP := $(GEN3_DIR)/.generated
 GEN3_HDR   := build/generated/fmi3_variables.h
-MODEL3_SRC := $(filter-out fmu_src/fmi2_glue.c,$(MODEL_SRC)) fmu_src/fmi3_glue.c
 SO3        := $(STAGE3)/binaries/x86_64-linux/ltcar.so
 
-$(GEN3_STAMP): modelDescription.xml fmu_src/gen_fmi3_description.py fmu_src/fmi3_glue.c
+$(GEN3_STAMP): modelDescription.xml fmu_src/gen_fmi3_description.py Makefile
 	@mkdir -p $(GEN3_DIR) build/generated
-	$(PYTHON) fmu_src/gen_fmi3_description.py modelDescription.xml fmu_src/fmi3_glue.c \
-	  $(GEN3_DIR)/modelDescription.xml $(GEN3_DIR)/buildDescription.xml $(GEN3_HDR)
+	$(PYTHON) fmu_src/gen_fmi3_description.py modelDescription.xml $(GEN3_DIR)/modelDescription.xml \
+	  $(GEN3_DIR)/buildDescription.xml $(GEN3_HDR) $(notdir $(FMI3_SRC))
 	touch $@
 
-$(SO3): $(MODEL_SRC) fmu_src/fmi3_glue.c $(MODEL_HDR) $(GEN_HDR) $(GEN3_STAMP) $(STAMP)
+$(SO3): $(FMI3_SRC) $(MODEL_HDR) $(GEN_HDR) $(GEN3_STAMP) $(STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(MODEL3_SRC) -o $@ -lm
+	$(CC) $(CFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(FMI3_SRC) -o $@ -lm
 
 fmu3: $(FMU3)
 $(FMU3): $(SO3) $(GEN3_STAMP)
 	rm -rf $(STAGE3)/sources && mkdir -p $(STAGE3)/sources
-	cp $(MODEL_SRC) fmu_src/fmi3_glue.c $(MODEL_HDR) $(GEN_HDR) $(GEN3_HDR) $(GEN3_DIR)/buildDescription.xml \
-	  $(FMPY_C)/fmi2Functions.h $(FMPY_C)/fmi2TypesPlatform.h $(FMPY_C)/fmi2FunctionTypes.h $(STAGE3)/sources/
+	cp $(FMI3_SRC) $(MODEL_HDR) $(GEN_HDR) $(GEN3_HDR) $(GEN3_DIR)/buildDescription.xml $(STAGE3)/sources/
 	cp $(GEN3_DIR)/modelDescription.xml $(STAGE3)/
 	rm -f $@ && cd $(STAGE3) && ../../$(VPY) -m zipfile -c ../ltcar-fmi3.fmu modelDescription.xml binaries sources
 
-# sanitizer build of the same sources, used by the C FMI call tests
+# sanitizer builds of the same sources, used by the C FMI call tests
 asan: $(ASAN_SO)
-$(ASAN_SO): $(MODEL_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAMP)
+$(ASAN_SO): $(FMI2_SRC) $(MODEL_HDR) $(GEN_HDR) $(STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(SANFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(MODEL_SRC) -o $@ -lm
+	$(CC) $(SANFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(FMI2_SRC) -o $@ -lm
+
+ASAN3_SO := build/asan3/ltcar.so
+asan3: $(ASAN3_SO)
+$(ASAN3_SO): $(FMI3_SRC) $(MODEL_HDR) $(GEN_HDR) $(GEN3_STAMP) $(STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(SANFLAGS) -shared -I$(FMPY_C) -Ibuild/generated -Ifmu_src $(FMI3_SRC) -o $@ -lm
 
 # C FMI call tests: an independent dlopen importer (tests/c/). The sanitizer driver runs everything
 # (threads with a reduced step count); the optimized thread driver runs 8 x 10^5 steps on the plain build.
@@ -94,7 +101,17 @@ build/asan/fmi_call_test: $(CTEST_SRC) $(CTEST_HDR) $(ASAN_SO)
 build/fmi_thread_test: $(CTEST_COMMON) tests/c/fmi_thread_test.c $(CTEST_HDR) $(SO)
 	$(CC) -std=c11 -O2 $(WARN) -DTHREAD_TEST_MAIN -I$(FMPY_C) $(CTEST_COMMON) tests/c/fmi_thread_test.c -o $@ -ldl -lm -lpthread
 
-test-c: build/asan/fmi_call_test build/fmi_thread_test
+# FMI 3.0 bad calls (tests/c/fmi3_bad_calls.c) against the sanitizer build of the FMI 3.0 binary; the
+# instantiation token and value references come from the generated FMI 3.0 modelDescription.xml
+build/asan3/fmi3_bad_calls: tests/c/fmi3_bad_calls.c $(STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(SANFLAGS) -I$(FMPY_C) $< -o $@ -ldl -lm
+
+test-c-fmi3: $(ASAN3_SO) build/asan3/fmi3_bad_calls $(GEN3_STAMP)
+	set -- $$($(PYTHON) tests/c/fmi3_description_args.py $(GEN3_DIR)/modelDescription.xml time v_x delta variant \
+	  'der(v_x)') && $(ASAN_RUN) ./build/asan3/fmi3_bad_calls $(ASAN3_SO) "$$@"
+
+test-c: build/asan/fmi_call_test build/fmi_thread_test test-c-fmi3
 	./build/fmi_thread_test $(SO) modelDescription.xml 100000 8
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --save build/asan/xproc_state.bin
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --restore build/asan/xproc_state.bin

@@ -13,7 +13,9 @@
     <SourceFiles>
       <File name="ltcar_model.c"/>
       <File name="ltcar_integrator.c"/>
-      <File name="fmi2_glue.c"/>
+      <File name="ltcar_variables.c"/>
+      <File name="instance.c"/>
+      <File name="fmi2Functions.c"/>
     </SourceFiles>
   </ModelExchange>
 
@@ -21,7 +23,9 @@
     <SourceFiles>
       <File name="ltcar_model.c"/>
       <File name="ltcar_integrator.c"/>
-      <File name="fmi2_glue.c"/>
+      <File name="ltcar_variables.c"/>
+      <File name="instance.c"/>
+      <File name="fmi2Functions.c"/>
     </SourceFiles>
   </CoSimulation>
 

@@ -73,6 +73,7 @@ def main(src: str, out: str) -> None:
     lines = [
         "/* Generated from modelDescription.xml by fmu_src/gen_model_variables.py. Do not edit. */",
         "#ifndef LTCAR_MODEL_VARIABLES_H", "#define LTCAR_MODEL_VARIABLES_H", "",
+        "#include <math.h> /* INFINITY */", "",
         f'#define MODEL_GUID "{guid}"',
         f'#define MODEL_IDENTIFIER_STRING "{identifiers.pop()}"', "",
         "typedef enum {",

@@ -3,8 +3,8 @@
  * load transfer"), Section II, with its LT2-CAR and bicycle variants.
  *
  * This is the only implementation of the model's equations in the project.
- * It knows nothing about FMI: fmi2_glue.c maps FMI variables to the
- * structures below.
+ * It knows nothing about FMI: ltcar_variables.c maps the variables of
+ * modelDescription.xml to the structures below.
  */
 #ifndef LTCAR_MODEL_H
 #define LTCAR_MODEL_H
@@ -68,8 +68,10 @@ typedef enum {
 int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen);
 
 /* Evaluates the model at (state, input). Tangents of state and input give
- * the direction of the directional derivative carried in the results. On
- * failure writes a message into msg. No allocation, no global state. */
+ * the direction of the directional derivative carried in the results. Every
+ * result (derivatives and outputs, and their tangents) is checked to be
+ * finite. On failure writes a message naming the problem into msg. No
+ * allocation, no global state. */
 LtcarResult ltcar_evaluate(const CarParameters *p, const ad state[LTCAR_NX],
                            const ad input[LTCAR_NU], CarEvaluation *out,
                            char *msg, size_t msglen);

@@ -1,4 +1,4 @@
-"""The FMI 3.0 FMU (build/ltcar-fmi3.fmu, `make fmu3`) against the FMI 2.0 one it adapts.
+"""The FMI 3.0 FMU (build/ltcar-fmi3.fmu, `make fmu3`) against the FMI 2.0 one (same model and instance core).
 
 - its modelDescription.xml validates and is the FMI 2.0 one translated (same variables and value
   references, time as the independent variable, units, display units, nominals);
@@ -491,36 +491,3 @@ def test_logging_goes_through_logmessage(make3):
     categories = {c for _, c, _ in log.messages}
     texts = "\n".join(m for _, _, m in log.messages)
     assert "logEvents" in categories and "fmi3ExitInitializationMode" in texts
-
-
-# ------------------------------------------------------------------ sanitizers
-
-
-def test_bad_calls_under_sanitizers(md3, tmp_path):
-    """tests/fmi3_bad_calls.c against the adapter built from fmu_src/ with address and undefined-behaviour
-    sanitizers (leak detection on): every refused call returns fmi3Error with a message, nothing crashes,
-    no sanitizer report, and the instances simulate again after fmi3Reset."""
-    import subprocess
-    repo = fc.REPO
-    generated = repo / "build" / "generated"
-    if not (generated / "fmi3_variables.h").is_file():
-        pytest.fail("build/generated/fmi3_variables.h missing: run `make fmu3`", pytrace=False)
-    flags = ["-std=c11", "-O1", "-g", "-fPIC", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-             "-fno-sanitize-recover=all", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
-    inc = [f"-I{FMI3_HEADER.parent}", f"-I{generated}", f"-I{repo / 'fmu_src'}"]
-    so, exe = tmp_path / "ltcar.so", tmp_path / "fmi3_bad_calls"
-    src = [str(repo / "fmu_src" / f) for f in ("ltcar_model.c", "ltcar_integrator.c", "fmi3_glue.c")]
-    for cmd in (["gcc", *flags, "-shared", *inc, *src, "-o", str(so), "-lm"],
-                ["gcc", *flags, f"-I{FMI3_HEADER.parent}", str(repo / "tests" / "fmi3_bad_calls.c"), "-o", str(exe),
-                 "-ldl", "-lm"]):
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        assert out.returncode == 0, out.stderr[-3000:]
-    env = {**__import__("os").environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
-           "UBSAN_OPTIONS": "print_stacktrace=1"}
-    refs = [str(r) for r in vrs(md3, ["time", "v_x", "delta", "variant", "der(v_x)"])]
-    out = subprocess.run([str(exe), str(so), md3.instantiationToken, *refs], capture_output=True, text=True,
-                         env=env, timeout=300)
-    print(out.stdout.strip())
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-4000:]
-    assert "0 failures" in out.stdout and "ERROR: AddressSanitizer" not in out.stderr
-    assert "runtime error" not in out.stderr

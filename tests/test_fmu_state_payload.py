@@ -8,7 +8,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-HEADER = 8 + 8 * 4 + 8  # magic, eight u32 fields, time (layout documented in fmu_src/fmi2_glue.c)
+HEADER = 8 + 8 * 4 + 8  # magic, eight u32 fields, time (layout documented in fmu_src/instance.c)
 
 
 def _fnv1a(data: bytes) -> int:

@@ -164,7 +164,7 @@ void test_bad_values(Suite *S)
     fmu_initialize(f, m, 0.0);
     capture_clear(&lc);
     double seed = NAN, dv;
-    expect_error(&lc, f->GetDirectionalDerivative(m, S->derivatives, 1, S->states, 1, &seed, &dv), "dvKnown",
+    expect_error(&lc, f->GetDirectionalDerivative(m, S->derivatives, 1, S->states, 1, &seed, &dv), "seed",
                  "fmi2GetDirectionalDerivative with a NaN seed");
     /* regression: a finite but huge seed overflowed the tangent of det_extended_mass_matrix, returned with fmi2OK */
     f->Reset(m);

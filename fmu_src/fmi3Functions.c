@@ -1,21 +1,16 @@
-/* FMI 3.0 Model Exchange and Co-Simulation interface of the LT-CAR model.
+/* FMI 3.0 Model Exchange and Co-Simulation front end of the LT-CAR FMU.
  *
- * A thin adapter over the FMI 2.0 implementation (fmi2_glue.c): every fmi3
- * function maps onto the fmi2 function(s) that do the work, so the state
- * machine, the validation of every value, the logging, the FMU state and its
- * serialization, the directional derivatives and the Co-Simulation
- * integrator exist once. What is FMI 3.0 specific lives here:
+ * Each fmi3 function maps its arguments onto the version-neutral instance
+ * core (instance.h), which checks the call against the state machine,
+ * validates every value and logs every refusal under the name of the fmi3
+ * function. What is FMI 3.0 specific lives here:
  *
- *   - an instance is a small wrapper holding the fmi2 component, the FMI 3.0
- *     instanceEnvironment and logMessage callback, and the fmi2 callbacks the
- *     fmi2 component was made with (calloc/free and a logger trampoline that
- *     forwards to logMessage, prefixing the name of the fmi3 function called);
+ *   - the instance environment and logMessage callback; memory from calloc/free;
  *   - the independent variable `time` has a value reference of its own
  *     (FMI3_TIME_VR, generated from modelDescription.xml): fmi3GetFloat64
  *     returns the instance's time, fmi3SetFloat64 refuses it;
- *   - Enumerations are Int64 in FMI 3.0: fmi3Get/SetInt64 -> fmi2Get/SetInteger;
- *   - fmi3GetAdjointDerivative is computed exactly from forward directional
- *     derivatives (one per known, then the transpose times the seed);
+ *   - Enumerations are Int64 in FMI 3.0 (the core stores int);
+ *   - array sizes (nValues, nSeed, nSensitivity) must match, all variables being scalars;
  *   - fmi3GetNominalsOfContinuousStates returns the nominals that the
  *     generated FMI 3.0 modelDescription.xml declares;
  *   - every other fmi3 function (other variable types, clocks, intervals,
@@ -23,100 +18,49 @@
  *     logged message when asked about any variable, fmi3OK for zero-length
  *     calls.
  *
- * The FMI 2.0 implementation is compiled into this translation unit with
- * hidden visibility, so the binary exports the FMI 3.0 functions only and a
- * process that has also loaded some FMI 2.0 FMU cannot interpose its fmi2*
- * symbols. Two things of the FMI 2.0 layer are used directly: the instance's
- * time (FMI 2.0 has no API to read it, and it is part of the FMU state, so a
- * copy kept here would go stale after fmi3SetFMUState) and its fail() helper,
- * which logs an error and puts the instance into its error state.
+ * Built with hidden visibility, the binary exports the fmi3 functions only.
  */
 #include <limits.h>
-#include <math.h>
-#include <stdarg.h>
-#include <stddef.h>
-#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
 #include "fmi3Functions.h"
-
-/* The FMI 2.0 layer: types from the FMI 2.0 headers, but not the declarations
- * of fmi2Functions.h, which would export the fmi2 functions from this binary:
- * its include guard is defined first, so fmi2_glue.c's #include of it is
- * empty (the file ships in the source FMU all the same, because the
- * preprocessor must find it). */
-#include "fmi2TypesPlatform.h"
-#include "fmi2FunctionTypes.h"
-#define fmi2Functions_h
-#define fmi2Version "2.0"
-#pragma GCC visibility push(hidden)
-#include "fmi2_glue.c"
-#pragma GCC visibility pop
-
 #include "fmi3_variables.h"
+#include "instance.h"
 
 _Static_assert(FMI3_N_STATES == N_STATES, "FMI 3.0 and FMI 2.0 descriptions must have the same states");
-_Static_assert(sizeof(fmi3ValueReference) == sizeof(fmi2ValueReference), "value reference types differ in size");
-_Static_assert(sizeof(fmi3Int32) == sizeof(fmi2Integer), "fmi3Int32 and fmi2Integer differ in size");
-_Static_assert(sizeof(fmi3Float64) == sizeof(fmi2Real), "fmi3Float64 and fmi2Real differ in size");
-_Static_assert((int)fmi3OK == (int)fmi2OK && (int)fmi3Warning == (int)fmi2Warning &&
-               (int)fmi3Discard == (int)fmi2Discard && (int)fmi3Error == (int)fmi2Error &&
-               (int)fmi3Fatal == (int)fmi2Fatal, "status codes");
+_Static_assert(sizeof(fmi3ValueReference) == sizeof(unsigned), "value references are unsigned int");
+_Static_assert(sizeof(fmi3Float64) == sizeof(double), "fmi3Float64 is double");
+_Static_assert((int)fmi3OK == STATUS_OK && (int)fmi3Warning == STATUS_WARNING && (int)fmi3Discard == STATUS_DISCARD &&
+               (int)fmi3Error == STATUS_ERROR && (int)fmi3Fatal == STATUS_FATAL, "status codes");
 
+/* An FMI 3.0 instance: the core instance and the importer's logger. */
 typedef struct {
-    fmi2Component c2;                 /* the FMI 2.0 instance that does the work */
-    fmi2CallbackFunctions cb;         /* callbacks c2 was instantiated with */
+    Instance core; /* first member */
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
-    const char *fn;                   /* the fmi3 function being executed, for messages */
-    char message[MESSAGE_BUFFER_SIZE + 64];
-} Adapter;
+} Fmi3Instance;
 
-static fmi3Status f3_status(fmi2Status s)
+static void log_to_fmi3(void *env, const char *instance_name, Status status, const char *category,
+                        const char *message)
 {
-    switch (s) {
-    case fmi2OK: return fmi3OK;
-    case fmi2Warning: return fmi3Warning;
-    case fmi2Discard: return fmi3Discard;
-    case fmi2Error: return fmi3Error;
-    case fmi2Fatal: return fmi3Fatal;
-    default: return fmi3Error;
-    }
+    const Fmi3Instance *w = (const Fmi3Instance *)env;
+    (void)instance_name;
+    if (w->log) w->log(w->env, (fmi3Status)status, category, message);
 }
 
-static fmi3Status f3_worst(fmi3Status a, fmi3Status b) { return a > b ? a : b; }
+static void *allocate_zeroed(size_t n, size_t size) { return calloc(n, size); }
 
-/* fmi2 logger -> fmi3 logMessage. The fmi2 layer keeps messages literal (no '%'). */
-static void f3_forward_log(fmi2ComponentEnvironment env, fmi2String instanceName, fmi2Status status,
-                           fmi2String category, fmi2String message, ...)
-{
-    Adapter *a = (Adapter *)env;
-    (void)instanceName;
-    if (!a || !a->log) return;
-    if (!message) message = "";
-    if (a->fn && strncmp(message, a->fn, strlen(a->fn)) != 0) {
-        snprintf(a->message, sizeof a->message, "%s: %s", a->fn, message);
-        message = a->message;
-    }
-    a->log(a->env, f3_status(status), category ? category : "logStatusError", message);
-}
+#define S(call) ((fmi3Status)(call))
+#define BEGIN(name)                                                  \
+    Instance *c = instance ? &((Fmi3Instance *)instance)->core : NULL; \
+    const char *fn = (name);                                         \
+    if (!c) return fmi3Error
 
-static Instance *f3_inner(const Adapter *a) { return (Instance *)a->c2; }
-
-/* Logs an error through the fmi2 layer and puts the instance into its error state. */
-static fmi3Status f3_fail(Adapter *a, const char *detail) { return f3_status(fail(f3_inner(a), a->fn, detail)); }
-
-#define BEGIN(name)                          \
-    Adapter *a = (Adapter *)instance;        \
-    if (!a) return fmi3Error;                \
-    a->fn = (name)
-
-#define V2(p) ((const fmi2ValueReference *)(p))
+#define VR(p) ((const unsigned *)(p))
 
 /* Describes value reference vr for a message: its name and FMI 3.0 type. */
-static void f3_describe(fmi3ValueReference vr, char *buf, size_t n)
+static void describe(fmi3ValueReference vr, char *buf, size_t n)
 {
     if (vr == FMI3_TIME_VR)
         snprintf(buf, n, "value reference %u (time) is a Float64 variable", (unsigned)vr);
@@ -130,27 +74,27 @@ static void f3_describe(fmi3ValueReference vr, char *buf, size_t n)
 }
 
 /* All variables of this FMU are scalars: nValues must equal nValueReferences. */
-static int f3_counts_ok(Adapter *a, size_t nvr, size_t nValues)
+static int counts_ok(Instance *c, const char *fn, size_t nvr, size_t nValues)
 {
     char detail[160];
     if (nvr == nValues) return 1;
     snprintf(detail, sizeof detail, "nValues = %zu, but the %zu value references name scalar variables (nValues "
              "must be %zu)", nValues, nvr, nvr);
-    f3_fail(a, detail);
+    instance_fail(c, fn, detail);
     return 0;
 }
 
 /* Getters/setters of types this FMU has no variables of. */
-static fmi3Status f3_no_variables(Adapter *a, const char *type, const fmi3ValueReference vr[], size_t nvr,
-                                  int setter)
+static fmi3Status no_variables(Instance *c, const char *fn, const char *type, const fmi3ValueReference vr[],
+                               size_t nvr, int setter)
 {
     char what[200], detail[300];
-    fmi2Status s = setter ? fmi2SetBoolean(a->c2, NULL, 0, NULL) : fmi2GetBoolean(a->c2, NULL, 0, NULL);
-    if (s != fmi2OK || nvr == 0) return f3_status(s);
-    if (!vr) return f3_fail(a, "argument valueReferences must not be NULL");
-    f3_describe(vr[0], what, sizeof what);
+    if (!instance_allowed(c, fn, setter ? MODES_WRITABLE : MODES_READABLE, ANY_INTERFACE)) return fmi3Error;
+    if (nvr == 0) return fmi3OK;
+    if (!vr) return S(instance_fail(c, fn, "argument valueReferences must not be NULL"));
+    describe(vr[0], what, sizeof what);
     snprintf(detail, sizeof detail, "this FMU has no %s variables: %s", type, what);
-    return f3_fail(a, detail);
+    return S(instance_fail(c, fn, detail));
 }
 
 /* -------------------------------------------------------- common functions */
@@ -161,12 +105,12 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
                                const fmi3String categories[])
 {
     BEGIN("fmi3SetDebugLogging");
-    return f3_status(fmi2SetDebugLogging(a->c2, loggingOn ? fmi2True : fmi2False, nCategories, categories));
+    return S(instance_set_debug_logging(c, fn, loggingOn ? 1 : 0, nCategories, categories));
 }
 
-static fmi3Instance f3_instantiate(const char *fn, fmi2Type type, fmi3String instanceName,
-                                   fmi3String instantiationToken, fmi3String resourcePath, fmi3Boolean visible,
-                                   fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback log)
+static fmi3Instance instantiate(const char *fn, InterfaceType type, fmi3String instanceName,
+                                fmi3String instantiationToken, fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                                fmi3LogMessageCallback log)
 {
     for (int i = 0; i < N_STATES; i++) {
         if (FMI3_STATE_VRS[i] != (unsigned)STATE_VRS[i]) {
@@ -174,26 +118,19 @@ static fmi3Instance f3_instantiate(const char *fn, fmi2Type type, fmi3String ins
             return NULL;
         }
     }
-    Adapter *a = (Adapter *)calloc(1, sizeof *a);
-    if (!a) {
+    Fmi3Instance *w = (Fmi3Instance *)calloc(1, sizeof *w);
+    if (!w) {
         if (log) log(env, fmi3Error, "logStatusError", "out of memory");
         return NULL;
     }
-    a->env = env;
-    a->log = log;
-    a->fn = fn;
-    a->cb.logger = f3_forward_log;
-    a->cb.allocateMemory = calloc;
-    a->cb.freeMemory = free;
-    a->cb.stepFinished = NULL;
-    a->cb.componentEnvironment = a;
-    a->c2 = fmi2Instantiate(instanceName, type, instantiationToken, resourcePath, &a->cb,
-                            visible ? fmi2True : fmi2False, loggingOn ? fmi2True : fmi2False);
-    if (!a->c2) {
-        free(a);
+    w->env = env;
+    w->log = log;
+    InstanceCallbacks cb = {log_to_fmi3, w, allocate_zeroed, free, "error (call fmi3Reset or fmi3SetFMUState)"};
+    if (instance_init(&w->core, &cb, fn, instanceName, (int)type, instantiationToken, loggingOn ? 1 : 0) != 0) {
+        free(w);
         return NULL;
     }
-    return a;
+    return w;
 }
 
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
@@ -201,8 +138,9 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
-    return f3_instantiate("fmi3InstantiateModelExchange", fmi2ModelExchange, instanceName, instantiationToken,
-                          resourcePath, visible, loggingOn, instanceEnvironment, logMessage);
+    (void)resourcePath; (void)visible;
+    return instantiate("fmi3InstantiateModelExchange", INTERFACE_MODEL_EXCHANGE, instanceName, instantiationToken,
+                       loggingOn, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -214,6 +152,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3LogMessageCallback logMessage,
                                          fmi3IntermediateUpdateCallback intermediateUpdate)
 {
+    (void)resourcePath; (void)visible;
     (void)earlyReturnAllowed; /* fmi3DoStep never returns early */
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate; /* providesIntermediateUpdate = false: never called */
@@ -231,8 +170,8 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                        "intermediate update (providesIntermediateUpdate = false)");
         return NULL;
     }
-    return f3_instantiate("fmi3InstantiateCoSimulation", fmi2CoSimulation, instanceName, instantiationToken,
-                          resourcePath, visible, loggingOn, instanceEnvironment, logMessage);
+    return instantiate("fmi3InstantiateCoSimulation", INTERFACE_CO_SIMULATION, instanceName, instantiationToken,
+                       loggingOn, instanceEnvironment, logMessage);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -252,45 +191,43 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
 
 void fmi3FreeInstance(fmi3Instance instance)
 {
-    Adapter *a = (Adapter *)instance;
-    if (!a) return;
-    a->fn = "fmi3FreeInstance";
-    fmi2FreeInstance(a->c2);
-    free(a);
+    if (!instance) return;
+    instance_release(&((Fmi3Instance *)instance)->core);
+    free(instance);
 }
 
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
     BEGIN("fmi3EnterInitializationMode");
-    fmi3Status s = f3_status(fmi2SetupExperiment(a->c2, toleranceDefined ? fmi2True : fmi2False, tolerance, startTime,
-                                                 stopTimeDefined ? fmi2True : fmi2False, stopTime));
-    if (s > fmi3Warning) return s;
-    return f3_worst(s, f3_status(fmi2EnterInitializationMode(a->c2)));
+    (void)toleranceDefined; /* the Co-Simulation tolerance is the parameter cs_rel_tol */
+    (void)tolerance;
+    if (instance_setup_experiment(c, fn, startTime, stopTimeDefined ? 1 : 0, stopTime) != STATUS_OK) return fmi3Error;
+    return S(instance_enter_initialization_mode(c, fn));
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     BEGIN("fmi3ExitInitializationMode");
-    return f3_status(fmi2ExitInitializationMode(a->c2));
+    return S(instance_exit_initialization_mode(c, fn));
 }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 {
     BEGIN("fmi3EnterEventMode");
-    return f3_status(fmi2EnterEventMode(a->c2));
+    return S(instance_enter_event_mode(c, fn));
 }
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     BEGIN("fmi3Terminate");
-    return f3_status(fmi2Terminate(a->c2));
+    return S(instance_terminate(c, fn));
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
     BEGIN("fmi3Reset");
-    return f3_status(fmi2Reset(a->c2));
+    return S(instance_reset(c, fn));
 }
 
 /* ------------------------------------------------------------- get and set */
@@ -299,22 +236,20 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
                           fmi3Float64 values[], size_t nValues)
 {
     BEGIN("fmi3GetFloat64");
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
     if (nValueReferences == 0 || !valueReferences || !values)
-        return f3_status(fmi2GetReal(a->c2, V2(valueReferences), nValueReferences, values));
-    /* runs of FMI 2.0 variables go to fmi2GetReal; time is the instance's time */
+        return S(instance_get_real(c, fn, VR(valueReferences), nValueReferences, values));
+    /* runs of model variables from the variable table; time is the instance's time */
     size_t i = 0;
     while (i < nValueReferences) {
         if (valueReferences[i] == FMI3_TIME_VR) {
-            fmi2Status s = fmi2GetReal(a->c2, NULL, 0, NULL); /* may values be read now? */
-            if (s != fmi2OK) return f3_status(s);
-            values[i++] = f3_inner(a)->s.time;
+            if (instance_get_time(c, fn, &values[i]) != STATUS_OK) return fmi3Error;
+            i++;
             continue;
         }
         size_t j = i;
         while (j < nValueReferences && valueReferences[j] != FMI3_TIME_VR) j++;
-        fmi2Status s = fmi2GetReal(a->c2, V2(valueReferences + i), j - i, values + i);
-        if (s != fmi2OK) return f3_status(s);
+        if (instance_get_real(c, fn, VR(valueReferences + i), j - i, values + i) != STATUS_OK) return fmi3Error;
         i = j;
     }
     return fmi3OK;
@@ -324,23 +259,23 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
                           const fmi3Float64 values[], size_t nValues)
 {
     BEGIN("fmi3SetFloat64");
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
     for (size_t i = 0; valueReferences && i < nValueReferences; i++)
         if (valueReferences[i] == FMI3_TIME_VR)
-            return f3_fail(a, "time is the independent variable and cannot be set: the start time is an argument of "
-                              "fmi3EnterInitializationMode, then fmi3SetTime (Model Exchange) or fmi3DoStep "
-                              "(Co-Simulation) advance it");
-    return f3_status(fmi2SetReal(a->c2, V2(valueReferences), nValueReferences, values));
+            return S(instance_fail(c, fn, "time is the independent variable and cannot be set: the start time is an "
+                                          "argument of fmi3EnterInitializationMode, then fmi3SetTime (Model Exchange) "
+                                          "or fmi3DoStep (Co-Simulation) advance it"));
+    return S(instance_set_real(c, fn, VR(valueReferences), nValueReferences, values));
 }
 
-static int f3_refuse_time_as_int64(Adapter *a, const fmi3ValueReference vr[], size_t nvr)
+static int refuse_time_as_int64(Instance *c, const char *fn, const fmi3ValueReference vr[], size_t nvr)
 {
     char what[200], detail[300];
     for (size_t i = 0; vr && i < nvr; i++) {
-        if (vr[i] != FMI3_TIME_VR) continue; /* other mismatches are explained by the fmi2 layer */
-        f3_describe(vr[i], what, sizeof what);
+        if (vr[i] != FMI3_TIME_VR) continue; /* other mismatches are explained by the core */
+        describe(vr[i], what, sizeof what);
         snprintf(detail, sizeof detail, "%s, not Int64", what);
-        f3_fail(a, detail);
+        instance_fail(c, fn, detail);
         return 1;
     }
     return 0;
@@ -352,15 +287,14 @@ fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference valueRef
                         fmi3Int64 values[], size_t nValues)
 {
     BEGIN("fmi3GetInt64");
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
-    if (f3_refuse_time_as_int64(a, valueReferences, nValueReferences)) return fmi3Error;
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
+    if (refuse_time_as_int64(c, fn, valueReferences, nValueReferences)) return fmi3Error;
     if (nValueReferences == 0 || !valueReferences || !values)
-        return f3_status(fmi2GetInteger(a->c2, V2(valueReferences), nValueReferences, NULL));
-    fmi2Integer buf[INT_CHUNK];
+        return S(instance_get_integer(c, fn, VR(valueReferences), nValueReferences, NULL));
+    int buf[INT_CHUNK];
     for (size_t i = 0; i < nValueReferences; i += INT_CHUNK) {
         size_t n = nValueReferences - i < INT_CHUNK ? nValueReferences - i : INT_CHUNK;
-        fmi2Status s = fmi2GetInteger(a->c2, V2(valueReferences + i), n, buf);
-        if (s != fmi2OK) return f3_status(s);
+        if (instance_get_integer(c, fn, VR(valueReferences + i), n, buf) != STATUS_OK) return fmi3Error;
         for (size_t k = 0; k < n; k++) values[i + k] = (fmi3Int64)buf[k];
     }
     return fmi3OK;
@@ -371,24 +305,23 @@ fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     BEGIN("fmi3SetInt64");
     char what[200], detail[400];
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
-    if (f3_refuse_time_as_int64(a, valueReferences, nValueReferences)) return fmi3Error;
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
+    if (refuse_time_as_int64(c, fn, valueReferences, nValueReferences)) return fmi3Error;
     if (nValueReferences == 0 || !valueReferences || !values)
-        return f3_status(fmi2SetInteger(a->c2, V2(valueReferences), nValueReferences, NULL));
+        return S(instance_set_integer(c, fn, VR(valueReferences), nValueReferences, NULL));
     for (size_t i = 0; i < nValueReferences; i++) {
         if (values[i] < INT_MIN || values[i] > INT_MAX) {
-            f3_describe(valueReferences[i], what, sizeof what);
+            describe(valueReferences[i], what, sizeof what);
             snprintf(detail, sizeof detail, "value %lld for %s is outside the range of every value of this FMU",
                      (long long)values[i], what);
-            return f3_fail(a, detail);
+            return S(instance_fail(c, fn, detail));
         }
     }
-    fmi2Integer buf[INT_CHUNK];
+    int buf[INT_CHUNK];
     for (size_t i = 0; i < nValueReferences; i += INT_CHUNK) {
         size_t n = nValueReferences - i < INT_CHUNK ? nValueReferences - i : INT_CHUNK;
-        for (size_t k = 0; k < n; k++) buf[k] = (fmi2Integer)values[i + k];
-        fmi2Status s = fmi2SetInteger(a->c2, V2(valueReferences + i), n, buf);
-        if (s != fmi2OK) return f3_status(s);
+        for (size_t k = 0; k < n; k++) buf[k] = (int)values[i + k];
+        if (instance_set_integer(c, fn, VR(valueReferences + i), n, buf) != STATUS_OK) return fmi3Error;
     }
     return fmi3OK;
 }
@@ -400,8 +333,8 @@ fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueRef
     {                                                                                                            \
         BEGIN("fmi3Get" #Type);                                                                                  \
         (void)values;                                                                                            \
-        if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;                                       \
-        return f3_no_variables(a, #Type, valueReferences, nValueReferences, 0);                                 \
+        if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;                                      \
+        return no_variables(c, fn, #Type, valueReferences, nValueReferences, 0);                                 \
     }
 #define NO_VARIABLES_SET(Type, CType)                                                                            \
     fmi3Status fmi3Set##Type(fmi3Instance instance, const fmi3ValueReference valueReferences[],                 \
@@ -409,8 +342,8 @@ fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference valueRef
     {                                                                                                            \
         BEGIN("fmi3Set" #Type);                                                                                  \
         (void)values;                                                                                            \
-        if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;                                       \
-        return f3_no_variables(a, #Type, valueReferences, nValueReferences, 1);                                 \
+        if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;                                      \
+        return no_variables(c, fn, #Type, valueReferences, nValueReferences, 1);                                 \
     }
 #define NO_VARIABLES(Type, CType) NO_VARIABLES_GET(Type, CType) NO_VARIABLES_SET(Type, CType)
 
@@ -430,8 +363,8 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
 {
     BEGIN("fmi3GetBinary");
     (void)valueSizes; (void)values;
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
-    return f3_no_variables(a, "Binary", valueReferences, nValueReferences, 0);
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
+    return no_variables(c, fn, "Binary", valueReferences, nValueReferences, 0);
 }
 
 fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -439,8 +372,8 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
 {
     BEGIN("fmi3SetBinary");
     (void)valueSizes; (void)values;
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
-    return f3_no_variables(a, "Binary", valueReferences, nValueReferences, 1);
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
+    return no_variables(c, fn, "Binary", valueReferences, nValueReferences, 1);
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -448,7 +381,7 @@ fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     BEGIN("fmi3GetClock");
     (void)values;
-    return f3_no_variables(a, "Clock", valueReferences, nValueReferences, 0);
+    return no_variables(c, fn, "Clock", valueReferences, nValueReferences, 0);
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[], size_t nValueReferences,
@@ -456,7 +389,7 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
 {
     BEGIN("fmi3SetClock");
     (void)values;
-    return f3_no_variables(a, "Clock", valueReferences, nValueReferences, 1);
+    return no_variables(c, fn, "Clock", valueReferences, nValueReferences, 1);
 }
 
 /* ------------------------------------------------------ variable dependencies */
@@ -466,8 +399,8 @@ fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueR
 {
     BEGIN("fmi3GetNumberOfVariableDependencies");
     (void)valueReference; (void)nDependencies;
-    return f3_fail(a, "not provided (providesPerElementDependencies = false): the dependencies are those of "
-                      "ModelStructure in modelDescription.xml");
+    return S(instance_fail(c, fn, "not provided (providesPerElementDependencies = false): the dependencies are "
+                                  "those of ModelStructure in modelDescription.xml"));
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
@@ -478,8 +411,8 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
     BEGIN("fmi3GetVariableDependencies");
     (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
     (void)dependencyKinds; (void)nDependencies;
-    return f3_fail(a, "not provided (providesPerElementDependencies = false): the dependencies are those of "
-                      "ModelStructure in modelDescription.xml");
+    return S(instance_fail(c, fn, "not provided (providesPerElementDependencies = false): the dependencies are "
+                                  "those of ModelStructure in modelDescription.xml"));
 }
 
 /* --------------------------------------------------------------- FMU state */
@@ -487,38 +420,38 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     BEGIN("fmi3GetFMUState");
-    return f3_status(fmi2GetFMUstate(a->c2, (fmi2FMUstate *)FMUState));
+    return S(instance_get_state(c, fn, FMUState));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
     BEGIN("fmi3SetFMUState");
-    return f3_status(fmi2SetFMUstate(a->c2, (fmi2FMUstate)FMUState));
+    return S(instance_set_state(c, fn, FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
     BEGIN("fmi3FreeFMUState");
-    return f3_status(fmi2FreeFMUstate(a->c2, (fmi2FMUstate *)FMUState));
+    return S(instance_free_state(c, fn, FMUState));
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
     BEGIN("fmi3SerializedFMUStateSize");
-    return f3_status(fmi2SerializedFMUstateSize(a->c2, (fmi2FMUstate)FMUState, size));
+    return S(instance_serialized_size(c, fn, FMUState, size));
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
 {
     BEGIN("fmi3SerializeFMUState");
-    return f3_status(fmi2SerializeFMUstate(a->c2, (fmi2FMUstate)FMUState, (fmi2Byte *)serializedState, size));
+    return S(instance_serialize(c, fn, FMUState, serializedState, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState)
 {
     BEGIN("fmi3DeserializeFMUState");
-    return f3_status(fmi2DeSerializeFMUstate(a->c2, (const fmi2Byte *)serializedState, size, (fmi2FMUstate *)FMUState));
+    return S(instance_deserialize(c, fn, serializedState, size, FMUState));
 }
 
 /* -------------------------------------------------------- partial derivatives */
@@ -532,14 +465,11 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
     if (nSeed != nKnowns || nSensitivity != nUnknowns) {
         snprintf(detail, sizeof detail, "nSeed = %zu and nSensitivity = %zu must equal nKnowns = %zu and nUnknowns = "
                  "%zu (all variables are scalars)", nSeed, nSensitivity, nKnowns, nUnknowns);
-        return f3_fail(a, detail);
+        return S(instance_fail(c, fn, detail));
     }
-    return f3_status(fmi2GetDirectionalDerivative(a->c2, V2(unknowns), nUnknowns, V2(knowns), nKnowns, seed,
-                                                  sensitivity));
+    return S(instance_directional_derivative(c, fn, VR(unknowns), nUnknowns, VR(knowns), nKnowns, seed, sensitivity));
 }
 
-/* sensitivity = seed^T J, J = d unknowns / d knowns, computed column by column from forward derivatives:
- * sensitivity[j] = sum_i seed[i] J[i][j], J[.][j] the directional derivative for a unit seed on known j. */
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
@@ -549,33 +479,9 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
     if (nSeed != nUnknowns || nSensitivity != nKnowns) {
         snprintf(detail, sizeof detail, "nSeed = %zu and nSensitivity = %zu must equal nUnknowns = %zu and nKnowns = "
                  "%zu (all variables are scalars)", nSeed, nSensitivity, nUnknowns, nKnowns);
-        return f3_fail(a, detail);
+        return S(instance_fail(c, fn, detail));
     }
-    /* may derivatives be computed now? (the mode check of the fmi2 layer) */
-    fmi2Status s = fmi2GetDirectionalDerivative(a->c2, NULL, 0, NULL, 0, NULL, NULL);
-    if (s != fmi2OK || nKnowns == 0) return f3_status(s);
-    if (!knowns) return f3_fail(a, "argument knowns must not be NULL");
-    if (!sensitivity) return f3_fail(a, "argument sensitivity must not be NULL");
-    if (nUnknowns > 0 && !unknowns) return f3_fail(a, "argument unknowns must not be NULL");
-    if (nUnknowns > 0 && !seed) return f3_fail(a, "argument seed must not be NULL");
-    for (size_t i = 0; i < nUnknowns; i++) {
-        if (!isfinite(seed[i])) {
-            snprintf(detail, sizeof detail, "seed[%zu] = %g is not a finite number", i, seed[i]);
-            return f3_fail(a, detail);
-        }
-    }
-    double *column = (double *)calloc(nUnknowns > 0 ? nUnknowns : 1, sizeof(double));
-    if (!column) return f3_fail(a, "out of memory");
-    const double one = 1.0;
-    for (size_t j = 0; j < nKnowns; j++) {
-        s = fmi2GetDirectionalDerivative(a->c2, V2(unknowns), nUnknowns, V2(knowns + j), 1, &one, column);
-        if (s != fmi2OK) { free(column); return f3_status(s); }
-        double sum = 0.0;
-        for (size_t i = 0; i < nUnknowns; i++) sum += seed[i] * column[i];
-        sensitivity[j] = sum;
-    }
-    free(column);
-    return fmi3OK;
+    return S(instance_adjoint_derivative(c, fn, VR(unknowns), nUnknowns, VR(knowns), nKnowns, seed, sensitivity));
 }
 
 /* --------------------------------------------- configuration mode, clocks */
@@ -583,23 +489,23 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance)
 {
     BEGIN("fmi3EnterConfigurationMode");
-    return f3_fail(a, "this FMU has no structural parameters, so it has no configuration mode");
+    return S(instance_fail(c, fn, "this FMU has no structural parameters, so it has no configuration mode"));
 }
 
 fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
 {
     BEGIN("fmi3ExitConfigurationMode");
-    return f3_fail(a, "this FMU has no structural parameters, so it has no configuration mode");
+    return S(instance_fail(c, fn, "this FMU has no structural parameters, so it has no configuration mode"));
 }
 
-static fmi3Status f3_no_clocks(Adapter *a, const fmi3ValueReference vr[], size_t nvr)
+static fmi3Status no_clocks(Instance *c, const char *fn, const fmi3ValueReference vr[], size_t nvr)
 {
     char what[200], detail[300];
     if (nvr == 0) return fmi3OK;
-    if (!vr) return f3_fail(a, "argument valueReferences must not be NULL");
-    f3_describe(vr[0], what, sizeof what);
+    if (!vr) return S(instance_fail(c, fn, "argument valueReferences must not be NULL"));
+    describe(vr[0], what, sizeof what);
     snprintf(detail, sizeof detail, "this FMU has no clocks: %s", what);
-    return f3_fail(a, detail);
+    return S(instance_fail(c, fn, detail));
 }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -607,7 +513,7 @@ fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReferenc
 {
     BEGIN("fmi3GetIntervalDecimal");
     (void)intervals; (void)qualifiers;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -616,7 +522,7 @@ fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
 {
     BEGIN("fmi3GetIntervalFraction");
     (void)counters; (void)resolutions; (void)qualifiers;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -624,7 +530,7 @@ fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference v
 {
     BEGIN("fmi3GetShiftDecimal");
     (void)shifts;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -632,7 +538,7 @@ fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
 {
     BEGIN("fmi3GetShiftFraction");
     (void)counters; (void)resolutions;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -640,7 +546,7 @@ fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReferenc
 {
     BEGIN("fmi3SetIntervalDecimal");
     (void)intervals;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -649,7 +555,7 @@ fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReferen
 {
     BEGIN("fmi3SetIntervalFraction");
     (void)counters; (void)resolutions;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -657,7 +563,7 @@ fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference v
 {
     BEGIN("fmi3SetShiftDecimal");
     (void)shifts;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -665,13 +571,14 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
 {
     BEGIN("fmi3SetShiftFraction");
     (void)counters; (void)resolutions;
-    return f3_no_clocks(a, valueReferences, nValueReferences);
+    return no_clocks(c, fn, valueReferences, nValueReferences);
 }
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
 {
     BEGIN("fmi3EvaluateDiscreteStates");
-    return f3_fail(a, "not provided (providesEvaluateDiscreteStates = false): the model has no discrete states");
+    return S(instance_fail(c, fn, "not provided (providesEvaluateDiscreteStates = false): the model has no discrete "
+                                  "states"));
 }
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
@@ -682,17 +589,15 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     BEGIN("fmi3UpdateDiscreteStates");
     if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged ||
         !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime)
-        return f3_fail(a, "its output arguments must not be NULL");
-    fmi2EventInfo info;
-    fmi2Status s = fmi2NewDiscreteStates(a->c2, &info);
-    if (s > fmi2Warning) return f3_status(s);
-    *discreteStatesNeedUpdate = info.newDiscreteStatesNeeded != fmi2False;
-    *terminateSimulation = info.terminateSimulation != fmi2False;
-    *nominalsOfContinuousStatesChanged = info.nominalsOfContinuousStatesChanged != fmi2False;
-    *valuesOfContinuousStatesChanged = info.valuesOfContinuousStatesChanged != fmi2False;
-    *nextEventTimeDefined = info.nextEventTimeDefined != fmi2False;
-    *nextEventTime = info.nextEventTime;
-    return f3_status(s);
+        return S(instance_fail(c, fn, "its output arguments must not be NULL"));
+    if (instance_update_discrete_states(c, fn) != STATUS_OK) return fmi3Error;
+    *discreteStatesNeedUpdate = false;
+    *terminateSimulation = false;
+    *nominalsOfContinuousStatesChanged = false;
+    *valuesOfContinuousStatesChanged = false;
+    *nextEventTimeDefined = false;
+    *nextEventTime = 0.0;
+    return fmi3OK;
 }
 
 /* ----------------------------------------------------------- Model Exchange */
@@ -700,70 +605,67 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
 {
     BEGIN("fmi3EnterContinuousTimeMode");
-    return f3_status(fmi2EnterContinuousTimeMode(a->c2));
+    return S(instance_enter_continuous_time_mode(c, fn));
 }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
 {
     BEGIN("fmi3CompletedIntegratorStep");
-    fmi2Boolean enter = fmi2False, terminate = fmi2False;
-    fmi2Status s = fmi2CompletedIntegratorStep(a->c2, noSetFMUStatePriorToCurrentPoint ? fmi2True : fmi2False,
-                                               enterEventMode ? &enter : NULL, terminateSimulation ? &terminate : NULL);
-    if (s <= fmi2Warning) {
-        *enterEventMode = enter != fmi2False;
-        *terminateSimulation = terminate != fmi2False;
-    }
-    return f3_status(s);
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (instance_completed_integrator_step(c, fn) != STATUS_OK) return fmi3Error;
+    if (!enterEventMode) return S(instance_fail(c, fn, "argument enterEventMode must not be NULL"));
+    if (!terminateSimulation) return S(instance_fail(c, fn, "argument terminateSimulation must not be NULL"));
+    *enterEventMode = false;
+    *terminateSimulation = false;
+    return fmi3OK;
 }
 
 fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
 {
     BEGIN("fmi3SetTime");
-    return f3_status(fmi2SetTime(a->c2, time));
+    return S(instance_set_time(c, fn, time));
 }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates)
 {
     BEGIN("fmi3SetContinuousStates");
-    return f3_status(fmi2SetContinuousStates(a->c2, continuousStates, nContinuousStates));
+    return S(instance_set_continuous_states(c, fn, continuousStates, nContinuousStates));
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
                                              size_t nContinuousStates)
 {
     BEGIN("fmi3GetContinuousStateDerivatives");
-    return f3_status(fmi2GetDerivatives(a->c2, derivatives, nContinuousStates));
+    return S(instance_get_derivatives(c, fn, derivatives, nContinuousStates));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators)
 {
     BEGIN("fmi3GetEventIndicators");
-    return f3_status(fmi2GetEventIndicators(a->c2, eventIndicators, nEventIndicators));
+    (void)eventIndicators;
+    return S(instance_get_event_indicators(c, fn, nEventIndicators));
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates)
 {
     BEGIN("fmi3GetContinuousStates");
-    return f3_status(fmi2GetContinuousStates(a->c2, continuousStates, nContinuousStates));
+    return S(instance_get_continuous_states(c, fn, continuousStates, nContinuousStates));
 }
 
-/* The nominals declared in the FMI 3.0 modelDescription.xml (the fmi2 call checks mode and arguments). */
+/* The nominals declared in the FMI 3.0 modelDescription.xml */
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates)
 {
     BEGIN("fmi3GetNominalsOfContinuousStates");
-    fmi2Status s = fmi2GetNominalsOfContinuousStates(a->c2, nominals, nContinuousStates);
-    if (s != fmi2OK) return f3_status(s);
-    for (size_t i = 0; i < nContinuousStates; i++) nominals[i] = FMI3_STATE_NOMINALS[i];
-    return fmi3OK;
+    return S(instance_get_nominals(c, fn, nominals, nContinuousStates, FMI3_STATE_NOMINALS));
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators)
 {
     BEGIN("fmi3GetNumberOfEventIndicators");
-    if (!allowed(f3_inner(a), a->fn, ANY_LIVE_MODE, -1)) return fmi3Error;
-    if (!nEventIndicators) return f3_fail(a, "argument nEventIndicators must not be NULL");
+    if (!instance_allowed(c, fn, MODES_LIVE, ANY_INTERFACE)) return fmi3Error;
+    if (!nEventIndicators) return S(instance_fail(c, fn, "argument nEventIndicators must not be NULL"));
     *nEventIndicators = 0;
     return fmi3OK;
 }
@@ -771,8 +673,8 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventI
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
 {
     BEGIN("fmi3GetNumberOfContinuousStates");
-    if (!allowed(f3_inner(a), a->fn, ANY_LIVE_MODE, -1)) return fmi3Error;
-    if (!nContinuousStates) return f3_fail(a, "argument nContinuousStates must not be NULL");
+    if (!instance_allowed(c, fn, MODES_LIVE, ANY_INTERFACE)) return fmi3Error;
+    if (!nContinuousStates) return S(instance_fail(c, fn, "argument nContinuousStates must not be NULL"));
     *nContinuousStates = N_STATES;
     return fmi3OK;
 }
@@ -782,8 +684,8 @@ fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nConti
 fmi3Status fmi3EnterStepMode(fmi3Instance instance)
 {
     BEGIN("fmi3EnterStepMode");
-    return f3_fail(a, "this FMU has no event mode (hasEventMode = false): fmi3ExitInitializationMode enters step "
-                      "mode directly");
+    return S(instance_fail(c, fn, "this FMU has no event mode (hasEventMode = false): fmi3ExitInitializationMode "
+                                  "enters step mode directly"));
 }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference valueReferences[],
@@ -791,9 +693,9 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueRefere
                                     size_t nValues)
 {
     BEGIN("fmi3GetOutputDerivatives");
-    if (!f3_counts_ok(a, nValueReferences, nValues)) return fmi3Error;
-    return f3_status(fmi2GetRealOutputDerivatives(a->c2, V2(valueReferences), nValueReferences,
-                                                  (const fmi2Integer *)orders, values));
+    (void)valueReferences; (void)orders; (void)values;
+    if (!counts_ok(c, fn, nValueReferences, nValues)) return fmi3Error;
+    return S(instance_get_output_derivatives(c, fn, nValueReferences));
 }
 
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
@@ -801,15 +703,15 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime)
 {
     BEGIN("fmi3DoStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
     if (!eventHandlingNeeded || !terminateSimulation || !earlyReturn || !lastSuccessfulTime)
-        return f3_fail(a, "its output arguments must not be NULL");
-    fmi2Status s = fmi2DoStep(a->c2, currentCommunicationPoint, communicationStepSize,
-                              noSetFMUStatePriorToCurrentPoint ? fmi2True : fmi2False);
+        return S(instance_fail(c, fn, "its output arguments must not be NULL"));
+    Status s = instance_do_step(c, fn, currentCommunicationPoint, communicationStepSize);
     *eventHandlingNeeded = false;
     *terminateSimulation = false;
     *earlyReturn = false;
-    *lastSuccessfulTime = f3_inner(a)->s.time; /* the step's end if it succeeded, its start otherwise */
-    return f3_status(s);
+    *lastSuccessfulTime = instance_time(c); /* the step's end if it succeeded, its start otherwise */
+    return S(s);
 }
 
 /* ------------------------------------------------------ Scheduled Execution */
@@ -819,5 +721,5 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
 {
     BEGIN("fmi3ActivateModelPartition");
     (void)clockReference; (void)activationTime;
-    return f3_fail(a, "this FMU supports Model Exchange and Co-Simulation only (no Scheduled Execution)");
+    return S(instance_fail(c, fn, "this FMU supports Model Exchange and Co-Simulation only (no Scheduled Execution)"));
 }

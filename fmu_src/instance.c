@@ -1,0 +1,908 @@
+/* The FMU instance, independent of the FMI version (see instance.h). */
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "instance.h"
+#include "ltcar_variables.h"
+
+/* ------------------------------------------------------------------ logging */
+
+void instance_log(Instance *c, Status status, LogCategory category, const char *fmt, ...)
+{
+    if (!c->cb.log) return;
+    if (status < STATUS_ERROR && !(c->logging_on && c->category_on[category])) return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(c->message, sizeof c->message, fmt, ap);
+    va_end(ap);
+    /* the logger may treat the message as a printf format: keep it literal */
+    for (char *p = c->message; *p; p++)
+        if (*p == '%') *p = '#';
+    c->cb.log(c->cb.env, c->name, status, LOG_CATEGORY_NAMES[category], c->message);
+}
+
+Status instance_fail(Instance *c, const char *fn, const char *detail)
+{
+    instance_log(c, STATUS_ERROR, LOG_logStatusError, "%s: %s", fn, detail);
+    c->s.mode = MODE_ERROR;
+    return STATUS_ERROR;
+}
+
+const char *instance_mode_name(const Instance *c, Mode m)
+{
+    switch (m) {
+    case MODE_INSTANTIATED: return "instantiated";
+    case MODE_INITIALIZATION: return "initialization mode";
+    case MODE_EVENT: return "event mode";
+    case MODE_CONTINUOUS_TIME: return "continuous-time mode";
+    case MODE_STEP_COMPLETE: return "step complete";
+    case MODE_STEP_FAILED: return "step failed";
+    case MODE_TERMINATED: return "terminated";
+    case MODE_ERROR: return c->cb.error_mode_name ? c->cb.error_mode_name : "error";
+    case MODE_FATAL: return "fatal";
+    }
+    return "unknown";
+}
+
+static const char *interface_name(int type)
+{
+    return type == INTERFACE_MODEL_EXCHANGE ? "Model Exchange" : "Co-Simulation";
+}
+
+int instance_allowed(Instance *c, const char *fn, unsigned modes, int interface)
+{
+    if (!c) return 0;
+    if (c->logging_on && c->category_on[LOG_logCalls])
+        instance_log(c, STATUS_OK, LOG_logCalls, "%s (in %s, t = %.17g)", fn, instance_mode_name(c, c->s.mode),
+                     c->s.time);
+    if (interface != ANY_INTERFACE && interface != (int)c->type) {
+        instance_log(c, STATUS_ERROR, LOG_logStatusError, "%s is a %s function, but this instance was instantiated "
+                     "for %s", fn, interface_name(interface), interface_name((int)c->type));
+        c->s.mode = MODE_ERROR;
+        return 0;
+    }
+    if (c->s.mode & modes) return 1;
+    instance_log(c, STATUS_ERROR, LOG_logStatusError, "%s must not be called when the instance is in %s", fn,
+                 instance_mode_name(c, c->s.mode));
+    if (c->s.mode != MODE_FATAL) c->s.mode = MODE_ERROR;
+    return 0;
+}
+
+double instance_time(const Instance *c) { return c->s.time; }
+
+#define CHECK(c, fn, modes, interface) \
+    do { if (!instance_allowed((c), (fn), (modes), (interface))) return STATUS_ERROR; } while (0)
+#define CHECK_NOT_NULL(c, fn, p) \
+    do { if (!(p)) return instance_fail((c), (fn), "argument " #p " must not be NULL"); } while (0)
+
+/* ------------------------------------------------------------- model */
+
+static int state_index(unsigned vr)
+{
+    for (int i = 0; i < N_STATES; i++) if ((unsigned)STATE_VRS[i] == vr) return i;
+    return -1;
+}
+
+static int input_index(unsigned vr)
+{
+    for (int i = 0; i < LTCAR_NU; i++) if ((unsigned)LTCAR_INPUT_VRS[i] == vr) return i;
+    return -1;
+}
+
+static void current_state_and_input(const Instance *c, double y[LTCAR_NX], double u[LTCAR_NU])
+{
+    for (int i = 0; i < LTCAR_NX; i++) y[i] = c->s.real[STATE_VRS[i]];
+    for (int i = 0; i < LTCAR_NU; i++) u[i] = c->s.real[LTCAR_INPUT_VRS[i]];
+}
+
+/* Evaluates the model at the current point with tangents (dy, du). */
+static LtcarResult evaluate_with_tangents(Instance *c, const double dy[LTCAR_NX], const double du[LTCAR_NU],
+                                          CarEvaluation *e)
+{
+    double y[LTCAR_NX], u[LTCAR_NU];
+    CarParameters p;
+    ad state[LTCAR_NX], input[LTCAR_NU];
+    current_state_and_input(c, y, u);
+    ltcar_parameters(c->s.real, c->s.integer, &p);
+    for (int i = 0; i < LTCAR_NX; i++) state[i] = ad_var(y[i], dy[i]);
+    for (int i = 0; i < LTCAR_NU; i++) input[i] = ad_var(u[i], du[i]);
+    return ltcar_evaluate(&p, state, input, e, c->message, sizeof c->message);
+}
+
+static Status report_model_failure(Instance *c, const char *fn)
+{
+    char detail[MESSAGE_BUFFER_SIZE];
+    snprintf(detail, sizeof detail, "%.900s (t = %.17g)", c->message, c->s.time);
+    return instance_fail(c, fn, detail);
+}
+
+/* Brings outputs and derivatives up to date with the states and inputs. */
+static Status update_values(Instance *c, const char *fn)
+{
+    if (c->values_valid) return STATUS_OK;
+    double y[LTCAR_NX], u[LTCAR_NU];
+    CarParameters p;
+    CarValues e;
+    current_state_and_input(c, y, u);
+    ltcar_parameters(c->s.real, c->s.integer, &p);
+    if (ltcar_evaluate_values(&p, y, u, &e, c->message, sizeof c->message) != LTCAR_OK)
+        return report_model_failure(c, fn);
+    ltcar_store_values(c->s.real, &e);
+    c->values_valid = 1;
+    if (e.axle_lifted && !c->s.lifted_warned) {
+        c->s.lifted_warned = 1;
+        instance_log(c, STATUS_WARNING, LOG_logStatusWarning,
+                     "%s: negative axle load (front %g N, rear %g N) at t = %g: a wheel would lift, outside the "
+                     "model's contact assumption (reported once per run)", fn, e.load_front, e.load_rear, c->s.time);
+    }
+    return STATUS_OK;
+}
+
+static void set_start_values(Instance *c)
+{
+    memset(&c->s, 0, sizeof c->s);
+    for (int vr = 0; vr < N_REAL_VARIABLES; vr++) c->s.real[vr] = VARIABLE_INFO[vr].start;
+    for (int i = 0; i < N_INTEGER_VARIABLES; i++)
+        c->s.integer[i] = (int)VARIABLE_INFO[FIRST_INTEGER_VR + i].start;
+    c->s.mode = MODE_INSTANTIATED;
+    c->values_valid = 0;
+    c->stop_time_defined = 0;
+}
+
+static Status check_parameters(Instance *c, const char *fn)
+{
+    CarParameters p;
+    ltcar_parameters(c->s.real, c->s.integer, &p);
+    if (ltcar_check_parameters(&p, c->message, sizeof c->message) != 0) {
+        char detail[MESSAGE_BUFFER_SIZE];
+        snprintf(detail, sizeof detail, "%s", c->message);
+        return instance_fail(c, fn, detail);
+    }
+    return STATUS_OK;
+}
+
+/* ------------------------------------------------------ common functions */
+
+int instance_init(Instance *c, const InstanceCallbacks *cb, const char *fn, const char *name, int type,
+                  const char *token, int logging_on)
+{
+    const char *problem = NULL;
+    if (!name || !name[0]) problem = "instanceName must be a non-empty string";
+    else if (type != INTERFACE_MODEL_EXCHANGE && type != INTERFACE_CO_SIMULATION)
+        problem = "the interface type (fmuType) must be Model Exchange or Co-Simulation";
+    else if (!token || strcmp(token, MODEL_GUID) != 0)
+        problem = "the GUID does not match this FMU's modelDescription.xml (" MODEL_GUID ")";
+    if (problem) {
+        char msg[300];
+        snprintf(msg, sizeof msg, "%s: %s", fn, problem);
+        if (cb->log) cb->log(cb->env, (name && name[0]) ? name : "?", STATUS_ERROR, "logStatusError", msg);
+        return -1;
+    }
+    memset(c, 0, sizeof *c);
+    size_t len = strlen(name) + 1;
+    c->name = (char *)cb->allocate(len, 1);
+    if (!c->name) {
+        if (cb->log) cb->log(cb->env, name, STATUS_ERROR, "logStatusError", "out of memory");
+        return -1;
+    }
+    memcpy(c->name, name, len);
+    c->cb = *cb;
+    c->type = (InterfaceType)type;
+    c->logging_on = logging_on;
+    for (int k = 0; k < N_LOG_CATEGORIES; k++) c->category_on[k] = logging_on;
+    set_start_values(c);
+    instance_log(c, STATUS_OK, LOG_logEvents, "%s: %s instance \"%s\" created", fn, interface_name(type), c->name);
+    return 0;
+}
+
+void instance_release(Instance *c)
+{
+    if (c && c->name) c->cb.release(c->name);
+}
+
+Status instance_set_debug_logging(Instance *c, const char *fn, int logging_on, size_t n,
+                                  const char *const categories[])
+{
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    if (n > 0) CHECK_NOT_NULL(c, fn, categories);
+    for (size_t i = 0; i < n; i++) {
+        int found = -1;
+        for (int k = 0; k < N_LOG_CATEGORIES; k++)
+            if (categories[i] && strcmp(categories[i], LOG_CATEGORY_NAMES[k]) == 0) found = k;
+        if (found < 0) {
+            char detail[300];
+            snprintf(detail, sizeof detail, "unknown log category \"%.100s\" (known: logEvents, logStatusWarning, "
+                     "logStatusDiscard, logStatusError, logStatusFatal, logCalls)",
+                     categories[i] ? categories[i] : "(null)");
+            return instance_fail(c, fn, detail);
+        }
+    }
+    /* loggingOn with no categories outputs all debug messages; with categories, only those; loggingOn =
+     * false switches debug logging off. Errors are reported through the logger regardless. */
+    c->logging_on = logging_on;
+    for (int k = 0; k < N_LOG_CATEGORIES; k++) c->category_on[k] = (logging_on && n == 0);
+    for (size_t i = 0; logging_on && i < n; i++)
+        for (int k = 0; k < N_LOG_CATEGORIES; k++)
+            if (strcmp(categories[i], LOG_CATEGORY_NAMES[k]) == 0) c->category_on[k] = 1;
+    return STATUS_OK;
+}
+
+Status instance_setup_experiment(Instance *c, const char *fn, double start_time, int stop_time_defined,
+                                 double stop_time)
+{
+    CHECK(c, fn, MODE_INSTANTIATED, ANY_INTERFACE);
+    if (!isfinite(start_time)) return instance_fail(c, fn, "startTime must be finite");
+    if (stop_time_defined && !(isfinite(stop_time) && stop_time >= start_time))
+        return instance_fail(c, fn, "stopTime must be finite and not before startTime");
+    c->s.time = start_time;
+    c->stop_time = stop_time;
+    c->stop_time_defined = stop_time_defined ? 1 : 0;
+    return STATUS_OK;
+}
+
+Status instance_enter_initialization_mode(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODE_INSTANTIATED, ANY_INTERFACE);
+    c->s.mode = MODE_INITIALIZATION;
+    c->values_valid = 0;
+    instance_log(c, STATUS_OK, LOG_logEvents, "%s at t = %g", fn, c->s.time);
+    return STATUS_OK;
+}
+
+Status instance_exit_initialization_mode(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODE_INITIALIZATION, ANY_INTERFACE);
+    if (check_parameters(c, fn) != STATUS_OK) return STATUS_ERROR;
+    c->values_valid = 0;
+    if (update_values(c, fn) != STATUS_OK) return STATUS_ERROR;
+    c->s.mode = (c->type == INTERFACE_MODEL_EXCHANGE) ? MODE_EVENT : MODE_STEP_COMPLETE;
+    char start[200];
+    ltcar_describe_start(c->s.real, start, sizeof start);
+    instance_log(c, STATUS_OK, LOG_logEvents, "%s: %s", fn, start);
+    return STATUS_OK;
+}
+
+Status instance_terminate(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODES_INITIALIZED, ANY_INTERFACE);
+    c->s.mode = MODE_TERMINATED;
+    return STATUS_OK;
+}
+
+Status instance_reset(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    set_start_values(c);
+    instance_log(c, STATUS_OK, LOG_logEvents, "%s: start values restored", fn);
+    return STATUS_OK;
+}
+
+/* ---------------------------------------------------------- get and set */
+
+static Status check_vr(Instance *c, const char *fn, unsigned vr, int want_integer)
+{
+    int is_real = vr < N_REAL_VARIABLES;
+    int is_int = vr >= FIRST_INTEGER_VR && vr < FIRST_INTEGER_VR + N_INTEGER_VARIABLES;
+    char detail[160];
+    if (!is_real && !is_int) {
+        snprintf(detail, sizeof detail, "unknown value reference %u", vr);
+        return instance_fail(c, fn, detail);
+    }
+    if (want_integer != is_int) {
+        snprintf(detail, sizeof detail, "value reference %u (%s) is not of type %s", vr, VARIABLE_INFO[vr].name,
+                 want_integer ? "Integer/Enumeration" : "Real");
+        return instance_fail(c, fn, detail);
+    }
+    return STATUS_OK;
+}
+
+Status instance_get_real(Instance *c, const char *fn, const unsigned vr[], size_t n, double values[])
+{
+    CHECK(c, fn, MODES_READABLE, ANY_INTERFACE);
+    if (n == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, vr);
+    CHECK_NOT_NULL(c, fn, values);
+    for (size_t i = 0; i < n; i++)
+        if (check_vr(c, fn, vr[i], 0) != STATUS_OK) return STATUS_ERROR;
+    if (c->s.mode != MODE_ERROR && update_values(c, fn) != STATUS_OK) return STATUS_ERROR;
+    for (size_t i = 0; i < n; i++) values[i] = c->s.real[vr[i]];
+    return STATUS_OK;
+}
+
+Status instance_get_integer(Instance *c, const char *fn, const unsigned vr[], size_t n, int values[])
+{
+    CHECK(c, fn, MODES_READABLE, ANY_INTERFACE);
+    if (n == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, vr);
+    CHECK_NOT_NULL(c, fn, values);
+    for (size_t i = 0; i < n; i++) {
+        if (check_vr(c, fn, vr[i], 1) != STATUS_OK) return STATUS_ERROR;
+        values[i] = c->s.integer[vr[i] - FIRST_INTEGER_VR];
+    }
+    return STATUS_OK;
+}
+
+Status instance_get_time(Instance *c, const char *fn, double *time)
+{
+    CHECK(c, fn, MODES_READABLE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, time);
+    *time = c->s.time;
+    return STATUS_OK;
+}
+
+/* May variable vr be set in the current mode? */
+static int settable_now(const Instance *c, unsigned vr)
+{
+    const VariableInfo *info = &VARIABLE_INFO[vr];
+    const unsigned before_init = MODE_INSTANTIATED | MODE_INITIALIZATION;
+    unsigned mask = 0;
+    if (info->causality == CAUSALITY_INPUT)
+        mask = before_init | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_STEP_COMPLETE;
+    else if (info->causality == CAUSALITY_PARAMETER && info->variability == VARIABILITY_TUNABLE)
+        mask = before_init | MODE_EVENT | MODE_STEP_COMPLETE;
+    else if (info->causality == CAUSALITY_PARAMETER)
+        mask = before_init;
+    else if (info->initial == INITIAL_EXACT || info->initial == INITIAL_APPROX)
+        mask = before_init; /* start values of the states */
+    return (c->s.mode & mask) != 0;
+}
+
+static Status refuse_set(Instance *c, const char *fn, unsigned vr, const char *why, double value)
+{
+    char detail[MESSAGE_BUFFER_SIZE];
+    snprintf(detail, sizeof detail, "variable %s (value reference %u) = %.17g: %s", VARIABLE_INFO[vr].name, vr,
+             value, why);
+    return instance_fail(c, fn, detail);
+}
+
+static Status set_value(Instance *c, const char *fn, unsigned vr, double value)
+{
+    const VariableInfo *info = &VARIABLE_INFO[vr];
+    char why[200];
+    if (!settable_now(c, vr)) {
+        snprintf(why, sizeof why, "cannot be set in %s (causality %s, variability %s)",
+                 instance_mode_name(c, c->s.mode),
+                 info->causality == CAUSALITY_PARAMETER ? "parameter" : info->causality == CAUSALITY_INPUT ? "input" :
+                 info->causality == CAUSALITY_OUTPUT ? "output" : "local",
+                 info->variability == VARIABILITY_FIXED ? "fixed" :
+                 info->variability == VARIABILITY_TUNABLE ? "tunable" : "continuous");
+        return refuse_set(c, fn, vr, why, value);
+    }
+    if (!isfinite(value)) return refuse_set(c, fn, vr, "not a finite number", value);
+    if (value < info->min || value > info->max) {
+        snprintf(why, sizeof why, "outside its range [%g, %g]", info->min, info->max);
+        return refuse_set(c, fn, vr, why, value);
+    }
+    if (vr < N_REAL_VARIABLES) {
+        double old = c->s.real[vr];
+        c->s.real[vr] = value;
+        if (info->causality == CAUSALITY_PARAMETER && check_parameters(c, fn) != STATUS_OK) {
+            c->s.real[vr] = old;
+            return STATUS_ERROR;
+        }
+    } else {
+        int *slot = &c->s.integer[vr - FIRST_INTEGER_VR];
+        int old = *slot;
+        *slot = (int)value;
+        if (check_parameters(c, fn) != STATUS_OK) { *slot = old; return STATUS_ERROR; }
+    }
+    c->values_valid = 0;
+    return STATUS_OK;
+}
+
+Status instance_set_real(Instance *c, const char *fn, const unsigned vr[], size_t n, const double values[])
+{
+    CHECK(c, fn, MODES_WRITABLE, ANY_INTERFACE);
+    if (n == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, vr);
+    CHECK_NOT_NULL(c, fn, values);
+    for (size_t i = 0; i < n; i++) {
+        if (check_vr(c, fn, vr[i], 0) != STATUS_OK) return STATUS_ERROR;
+        if (set_value(c, fn, vr[i], values[i]) != STATUS_OK) return STATUS_ERROR;
+    }
+    return STATUS_OK;
+}
+
+Status instance_set_integer(Instance *c, const char *fn, const unsigned vr[], size_t n, const int values[])
+{
+    CHECK(c, fn, MODES_WRITABLE, ANY_INTERFACE);
+    if (n == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, vr);
+    CHECK_NOT_NULL(c, fn, values);
+    for (size_t i = 0; i < n; i++) {
+        if (check_vr(c, fn, vr[i], 1) != STATUS_OK) return STATUS_ERROR;
+        if (set_value(c, fn, vr[i], (double)values[i]) != STATUS_OK) return STATUS_ERROR;
+    }
+    return STATUS_OK;
+}
+
+/* ------------------------------------------------------------ FMU state */
+
+static Snapshot *state_slot(Instance *c, void **state)
+{
+    Snapshot *snap = (Snapshot *)*state;
+    if (!snap) {
+        snap = (Snapshot *)c->cb.allocate(1, sizeof(Snapshot));
+        if (snap) *state = snap;
+    }
+    return snap;
+}
+
+Status instance_get_state(Instance *c, const char *fn, void **state)
+{
+    CHECK(c, fn, MODES_WRITABLE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, state);
+    Snapshot *snap = state_slot(c, state);
+    if (!snap) return instance_fail(c, fn, "out of memory");
+    *snap = c->s;
+    instance_log(c, STATUS_OK, LOG_logEvents, "%s at t = %.17g", fn, c->s.time);
+    return STATUS_OK;
+}
+
+Status instance_set_state(Instance *c, const char *fn, const void *state)
+{
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, state);
+    c->s = *(const Snapshot *)state;
+    c->values_valid = 0;
+    instance_log(c, STATUS_OK, LOG_logEvents, "%s: restored t = %.17g", fn, c->s.time);
+    return STATUS_OK;
+}
+
+Status instance_free_state(Instance *c, const char *fn, void **state)
+{
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, state);
+    if (*state) c->cb.release(*state);
+    *state = NULL;
+    return STATUS_OK;
+}
+
+/* Serialized layout (native byte order), SERIALIZATION_VERSION 1:
+ *   magic[8] | u32 version | u32 total size | u32 GUID hash | u32 n_real | u32 n_integer | u32 interface type
+ *   | u32 mode | u32 lifted_warned | f64 time | f64 real[n_real] | i32 integer[n_integer]
+ *   | f64 input_derivative[3] | f64 integrator h | u64 accepted, rejected, evaluations
+ *   | u64 FNV-1a checksum of everything before it */
+#define SERIALIZED_SIZE (8 + 8 * 4 + 8 + 8 * N_REAL_VARIABLES + 4 * N_INTEGER_VARIABLES + 8 * LTCAR_NU + 8 + 3 * 8 + 8)
+
+static uint64_t fnv1a(const unsigned char *p, size_t n)
+{
+    uint64_t h = 1469598103934665603ull;
+    for (size_t i = 0; i < n; i++) { h ^= p[i]; h *= 1099511628211ull; }
+    return h;
+}
+
+static uint32_t guid_hash(void)
+{
+    return (uint32_t)fnv1a((const unsigned char *)MODEL_GUID, strlen(MODEL_GUID));
+}
+
+typedef struct { unsigned char *p; size_t at; } Writer;
+static void put(Writer *w, const void *src, size_t n) { memcpy(w->p + w->at, src, n); w->at += n; }
+typedef struct { const unsigned char *p; size_t at; } Reader;
+static void take(Reader *r, void *dst, size_t n) { memcpy(dst, r->p + r->at, n); r->at += n; }
+
+Status instance_serialized_size(Instance *c, const char *fn, const void *state, size_t *size)
+{
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, state);
+    CHECK_NOT_NULL(c, fn, size);
+    *size = SERIALIZED_SIZE;
+    return STATUS_OK;
+}
+
+Status instance_serialize(Instance *c, const char *fn, const void *state, unsigned char buffer[], size_t size)
+{
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, state);
+    CHECK_NOT_NULL(c, fn, buffer);
+    if (size < SERIALIZED_SIZE) {
+        char detail[160];
+        snprintf(detail, sizeof detail, "buffer of %zu bytes is smaller than the serialized FMU state (%u bytes)",
+                 size, (unsigned)SERIALIZED_SIZE);
+        return instance_fail(c, fn, detail);
+    }
+    const Snapshot *s = (const Snapshot *)state;
+    Writer w = {buffer, 0};
+    uint32_t u32[8] = {SERIALIZATION_VERSION, (uint32_t)SERIALIZED_SIZE, guid_hash(), N_REAL_VARIABLES,
+                       N_INTEGER_VARIABLES, (uint32_t)c->type, (uint32_t)s->mode, (uint32_t)s->lifted_warned};
+    put(&w, SERIALIZATION_MAGIC, 8);
+    put(&w, u32, sizeof u32);
+    put(&w, &s->time, 8);
+    put(&w, s->real, sizeof s->real);
+    for (int i = 0; i < N_INTEGER_VARIABLES; i++) { int32_t v = (int32_t)s->integer[i]; put(&w, &v, 4); }
+    put(&w, s->input_derivative, sizeof s->input_derivative);
+    put(&w, &s->integrator.h, 8);
+    uint64_t counters[3] = {s->integrator.accepted, s->integrator.rejected, s->integrator.evaluations};
+    put(&w, counters, sizeof counters);
+    uint64_t checksum = fnv1a(w.p, w.at);
+    put(&w, &checksum, 8);
+    return STATUS_OK;
+}
+
+Status instance_deserialize(Instance *c, const char *fn, const unsigned char buffer[], size_t size, void **state)
+{
+    char detail[300];
+    CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
+    CHECK_NOT_NULL(c, fn, buffer);
+    CHECK_NOT_NULL(c, fn, state);
+    if (size < 8 + 8 || memcmp(buffer, SERIALIZATION_MAGIC, 8) != 0)
+        return instance_fail(c, fn, "not an LT-CAR FMU state (magic bytes missing)");
+    Reader r = {buffer, 8};
+    uint32_t u32[8];
+    if (size < 8 + sizeof u32) return instance_fail(c, fn, "truncated FMU state (header incomplete)");
+    take(&r, u32, sizeof u32);
+    if (u32[0] != SERIALIZATION_VERSION) {
+        snprintf(detail, sizeof detail, "FMU state of serialization version %u; this FMU reads version %u only",
+                 (unsigned)u32[0], SERIALIZATION_VERSION);
+        return instance_fail(c, fn, detail);
+    }
+    if (size != SERIALIZED_SIZE || u32[1] != SERIALIZED_SIZE) {
+        snprintf(detail, sizeof detail, "truncated or padded FMU state: %zu bytes given, header says %u, expected %u",
+                 size, (unsigned)u32[1], (unsigned)SERIALIZED_SIZE);
+        return instance_fail(c, fn, detail);
+    }
+    if (u32[2] != guid_hash() || u32[3] != N_REAL_VARIABLES || u32[4] != N_INTEGER_VARIABLES)
+        return instance_fail(c, fn, "FMU state written by an FMU with another model description (GUID or variables "
+                                    "differ)");
+    if (u32[5] != (uint32_t)c->type)
+        return instance_fail(c, fn, "FMU state of the other interface type (Model Exchange vs Co-Simulation)");
+    uint64_t checksum;
+    memcpy(&checksum, buffer + SERIALIZED_SIZE - 8, 8);
+    if (checksum != fnv1a(buffer, SERIALIZED_SIZE - 8))
+        return instance_fail(c, fn, "FMU state is corrupted (checksum mismatch)");
+    Snapshot s;
+    memset(&s, 0, sizeof s);
+    s.mode = (Mode)u32[6];
+    if (!(s.mode & MODES_WRITABLE)) return instance_fail(c, fn, "FMU state holds an invalid instance mode");
+    s.lifted_warned = (int)u32[7];
+    take(&r, &s.time, 8);
+    take(&r, s.real, sizeof s.real);
+    for (int i = 0; i < N_INTEGER_VARIABLES; i++) { int32_t v; take(&r, &v, 4); s.integer[i] = (int)v; }
+    take(&r, s.input_derivative, sizeof s.input_derivative);
+    take(&r, &s.integrator.h, 8);
+    uint64_t counters[3];
+    take(&r, counters, sizeof counters);
+    s.integrator.accepted = (unsigned long)counters[0];
+    s.integrator.rejected = (unsigned long)counters[1];
+    s.integrator.evaluations = (unsigned long)counters[2];
+    /* The checksum catches corruption, not a crafted blob: check the payload as a set of the variables would. */
+    if (!isfinite(s.time) || !isfinite(s.integrator.h) || s.integrator.h < 0.0)
+        return instance_fail(c, fn, "FMU state holds a non-finite time or integrator step size");
+    for (int i = 0; i < LTCAR_NU; i++)
+        if (!isfinite(s.input_derivative[i]))
+            return instance_fail(c, fn, "FMU state holds a non-finite input derivative");
+    for (int vr = 0; vr < N_REAL_VARIABLES + N_INTEGER_VARIABLES; vr++) {
+        const VariableInfo *info = &VARIABLE_INFO[vr];
+        double v = vr < N_REAL_VARIABLES ? s.real[vr] : (double)s.integer[vr - FIRST_INTEGER_VR];
+        int bounded = info->causality == CAUSALITY_PARAMETER || info->causality == CAUSALITY_INPUT;
+        if (!isfinite(v) || (bounded && (v < info->min || v > info->max))) {
+            snprintf(detail, sizeof detail, "FMU state holds an invalid value of %s (%g)", info->name, v);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    CarParameters p;
+    ltcar_parameters(s.real, s.integer, &p);
+    if (ltcar_check_parameters(&p, c->message, sizeof c->message) != 0) {
+        snprintf(detail, sizeof detail, "FMU state holds invalid parameters: %.200s", c->message);
+        return instance_fail(c, fn, detail);
+    }
+    Snapshot *snap = state_slot(c, state);
+    if (!snap) return instance_fail(c, fn, "out of memory");
+    *snap = s;
+    return STATUS_OK;
+}
+
+/* ------------------------------------------------- partial derivatives */
+
+#define DERIVATIVE_MODES (MODE_INITIALIZATION | MODES_INITIALIZED | MODE_TERMINATED)
+
+/* Adds seed to the tangent of known variable vr (a state or an input). */
+static Status add_seed(Instance *c, const char *fn, size_t k, unsigned vr, double seed, double dy[LTCAR_NX],
+                       double du[LTCAR_NU])
+{
+    char detail[200];
+    int i = state_index(vr), j = input_index(vr);
+    if (!isfinite(seed)) {
+        snprintf(detail, sizeof detail, "seed %zu (of value reference %u) = %g is not a finite number", k, vr, seed);
+        return instance_fail(c, fn, detail);
+    }
+    if (i >= 0) dy[i] += seed;
+    else if (j >= 0) du[j] += seed;
+    else {
+        snprintf(detail, sizeof detail, "known value reference %u is not a continuous state or an input", vr);
+        return instance_fail(c, fn, detail);
+    }
+    return STATUS_OK;
+}
+
+/* The seeds of repeated knowns add up; their sum must stay finite (the model checks everything it computes). */
+static Status check_seed_sums(Instance *c, const char *fn, const double dy[LTCAR_NX], const double du[LTCAR_NU])
+{
+    char detail[200];
+    for (int i = 0; i < LTCAR_NX + LTCAR_NU; i++) {
+        double d = i < LTCAR_NX ? dy[i] : du[i - LTCAR_NX];
+        if (!isfinite(d)) {
+            ValueReference vr = i < LTCAR_NX ? STATE_VRS[i] : LTCAR_INPUT_VRS[i - LTCAR_NX];
+            snprintf(detail, sizeof detail, "the seeds of %s add up to %g, not a finite number",
+                     VARIABLE_INFO[vr].name, d);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    return STATUS_OK;
+}
+
+/* The derivative of unknown vr in evaluation e with tangents (dy, du). */
+static Status derivative_of(Instance *c, const char *fn, const CarEvaluation *e, const double dy[LTCAR_NX],
+                            const double du[LTCAR_NU], unsigned vr, double *value)
+{
+    int i = state_index(vr), j = input_index(vr);
+    if (ltcar_tangent(e, vr, value)) return STATUS_OK;
+    if (i >= 0) { *value = dy[i]; return STATUS_OK; }
+    if (j >= 0) { *value = du[j]; return STATUS_OK; }
+    char detail[200];
+    snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output", vr);
+    return instance_fail(c, fn, detail);
+}
+
+Status instance_directional_derivative(Instance *c, const char *fn, const unsigned unknowns[], size_t n_unknowns,
+                                       const unsigned knowns[], size_t n_knowns, const double seed[],
+                                       double sensitivity[])
+{
+    CHECK(c, fn, DERIVATIVE_MODES, ANY_INTERFACE);
+    if (n_unknowns == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, unknowns);
+    CHECK_NOT_NULL(c, fn, sensitivity);
+    if (n_knowns > 0) { CHECK_NOT_NULL(c, fn, knowns); CHECK_NOT_NULL(c, fn, seed); }
+    double dy[LTCAR_NX] = {0}, du[LTCAR_NU] = {0};
+    for (size_t k = 0; k < n_knowns; k++)
+        if (add_seed(c, fn, k, knowns[k], seed[k], dy, du) != STATUS_OK) return STATUS_ERROR;
+    if (check_seed_sums(c, fn, dy, du) != STATUS_OK) return STATUS_ERROR;
+    CarEvaluation e;
+    if (evaluate_with_tangents(c, dy, du, &e) != LTCAR_OK) return report_model_failure(c, fn);
+    for (size_t k = 0; k < n_unknowns; k++)
+        if (derivative_of(c, fn, &e, dy, du, unknowns[k], &sensitivity[k]) != STATUS_OK) return STATUS_ERROR;
+    return STATUS_OK;
+}
+
+/* sensitivity[j] = sum_i seed[i] J[i][j], column j of J from a forward derivative with a unit seed on known j. */
+Status instance_adjoint_derivative(Instance *c, const char *fn, const unsigned unknowns[], size_t n_unknowns,
+                                   const unsigned knowns[], size_t n_knowns, const double seed[],
+                                   double sensitivity[])
+{
+    char detail[200];
+    CHECK(c, fn, DERIVATIVE_MODES, ANY_INTERFACE);
+    if (n_knowns == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, knowns);
+    CHECK_NOT_NULL(c, fn, sensitivity);
+    if (n_unknowns > 0) { CHECK_NOT_NULL(c, fn, unknowns); CHECK_NOT_NULL(c, fn, seed); }
+    for (size_t i = 0; i < n_unknowns; i++) {
+        if (!isfinite(seed[i])) {
+            snprintf(detail, sizeof detail, "seed[%zu] = %g is not a finite number", i, seed[i]);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    for (size_t j = 0; j < n_knowns; j++) {
+        double sum = 0.0;
+        if (n_unknowns > 0) {
+            double dy[LTCAR_NX] = {0}, du[LTCAR_NU] = {0};
+            if (add_seed(c, fn, 0, knowns[j], 1.0, dy, du) != STATUS_OK) return STATUS_ERROR;
+            CarEvaluation e;
+            if (evaluate_with_tangents(c, dy, du, &e) != LTCAR_OK) return report_model_failure(c, fn);
+            for (size_t i = 0; i < n_unknowns; i++) {
+                double column_i;
+                if (derivative_of(c, fn, &e, dy, du, unknowns[i], &column_i) != STATUS_OK) return STATUS_ERROR;
+                sum += seed[i] * column_i;
+            }
+        }
+        sensitivity[j] = sum;
+    }
+    return STATUS_OK;
+}
+
+/* ------------------------------------------------------- Model Exchange */
+
+Status instance_enter_event_mode(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODE_EVENT | MODE_CONTINUOUS_TIME, INTERFACE_MODEL_EXCHANGE);
+    c->s.mode = MODE_EVENT;
+    return STATUS_OK;
+}
+
+Status instance_update_discrete_states(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODE_EVENT, INTERFACE_MODEL_EXCHANGE);
+    return STATUS_OK;
+}
+
+Status instance_enter_continuous_time_mode(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODE_EVENT, INTERFACE_MODEL_EXCHANGE);
+    c->s.mode = MODE_CONTINUOUS_TIME;
+    return STATUS_OK;
+}
+
+Status instance_completed_integrator_step(Instance *c, const char *fn)
+{
+    CHECK(c, fn, MODE_CONTINUOUS_TIME, INTERFACE_MODEL_EXCHANGE);
+    return STATUS_OK;
+}
+
+Status instance_set_time(Instance *c, const char *fn, double time)
+{
+    CHECK(c, fn, MODE_EVENT | MODE_CONTINUOUS_TIME, INTERFACE_MODEL_EXCHANGE);
+    if (!isfinite(time)) return instance_fail(c, fn, "time must be finite");
+    c->s.time = time;
+    return STATUS_OK;
+}
+
+static Status check_nx(Instance *c, const char *fn, size_t nx)
+{
+    if (nx == N_STATES) return STATUS_OK;
+    char detail[120];
+    snprintf(detail, sizeof detail, "nx = %zu, the model has %d continuous states", nx, N_STATES);
+    return instance_fail(c, fn, detail);
+}
+
+Status instance_set_continuous_states(Instance *c, const char *fn, const double x[], size_t nx)
+{
+    char detail[200];
+    CHECK(c, fn, MODE_EVENT | MODE_CONTINUOUS_TIME, INTERFACE_MODEL_EXCHANGE);
+    CHECK_NOT_NULL(c, fn, x);
+    if (check_nx(c, fn, nx) != STATUS_OK) return STATUS_ERROR;
+    for (size_t i = 0; i < nx; i++) {
+        if (!isfinite(x[i])) {
+            snprintf(detail, sizeof detail, "state %s = %g is not a finite number", VARIABLE_INFO[STATE_VRS[i]].name,
+                     x[i]);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    for (size_t i = 0; i < nx; i++) c->s.real[STATE_VRS[i]] = x[i];
+    c->values_valid = 0;
+    return STATUS_OK;
+}
+
+#define ME_READ_MODES (MODE_INITIALIZATION | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED)
+
+Status instance_get_derivatives(Instance *c, const char *fn, double dx[], size_t nx)
+{
+    CHECK(c, fn, ME_READ_MODES, INTERFACE_MODEL_EXCHANGE);
+    CHECK_NOT_NULL(c, fn, dx);
+    if (check_nx(c, fn, nx) != STATUS_OK) return STATUS_ERROR;
+    if (update_values(c, fn) != STATUS_OK) return STATUS_ERROR;
+    for (size_t i = 0; i < nx; i++) dx[i] = c->s.real[DERIVATIVE_VRS[i]];
+    return STATUS_OK;
+}
+
+Status instance_get_event_indicators(Instance *c, const char *fn, size_t ni)
+{
+    CHECK(c, fn, ME_READ_MODES, INTERFACE_MODEL_EXCHANGE);
+    if (ni != 0) return instance_fail(c, fn, "the model has no event indicators (ni must be 0)");
+    return STATUS_OK;
+}
+
+Status instance_get_continuous_states(Instance *c, const char *fn, double x[], size_t nx)
+{
+    CHECK(c, fn, ME_READ_MODES, INTERFACE_MODEL_EXCHANGE);
+    CHECK_NOT_NULL(c, fn, x);
+    if (check_nx(c, fn, nx) != STATUS_OK) return STATUS_ERROR;
+    for (size_t i = 0; i < nx; i++) x[i] = c->s.real[STATE_VRS[i]];
+    return STATUS_OK;
+}
+
+Status instance_get_nominals(Instance *c, const char *fn, double nominals[], size_t nx, const double *declared)
+{
+    CHECK(c, fn, MODE_INSTANTIATED | MODE_EVENT | MODE_CONTINUOUS_TIME | MODE_TERMINATED, INTERFACE_MODEL_EXCHANGE);
+    CHECK_NOT_NULL(c, fn, nominals);
+    if (check_nx(c, fn, nx) != STATUS_OK) return STATUS_ERROR;
+    for (size_t i = 0; i < nx; i++) nominals[i] = declared ? declared[i] : 1.0;
+    return STATUS_OK;
+}
+
+/* ---------------------------------------------------------- Co-Simulation */
+
+Status instance_set_input_derivatives(Instance *c, const char *fn, const unsigned vr[], size_t n, const int order[],
+                                      const double values[])
+{
+    char detail[200];
+    CHECK(c, fn, MODE_INSTANTIATED | MODE_INITIALIZATION | MODE_STEP_COMPLETE, INTERFACE_CO_SIMULATION);
+    if (n == 0) return STATUS_OK;
+    CHECK_NOT_NULL(c, fn, vr);
+    CHECK_NOT_NULL(c, fn, order);
+    CHECK_NOT_NULL(c, fn, values);
+    for (size_t i = 0; i < n; i++) {
+        int j = input_index(vr[i]);
+        if (j < 0) {
+            snprintf(detail, sizeof detail, "value reference %u is not a real input", vr[i]);
+            return instance_fail(c, fn, detail);
+        }
+        if (order[i] != 1) {
+            snprintf(detail, sizeof detail, "derivative order %d of %s: only order 1 is supported", order[i],
+                     VARIABLE_INFO[vr[i]].name);
+            return instance_fail(c, fn, detail);
+        }
+        if (!isfinite(values[i])) {
+            snprintf(detail, sizeof detail, "derivative of %s = %g is not a finite number", VARIABLE_INFO[vr[i]].name,
+                     values[i]);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    for (size_t i = 0; i < n; i++) c->s.input_derivative[input_index(vr[i])] = values[i];
+    return STATUS_OK;
+}
+
+Status instance_get_output_derivatives(Instance *c, const char *fn, size_t n)
+{
+    CHECK(c, fn, MODES_CS_STATUS, INTERFACE_CO_SIMULATION);
+    if (n == 0) return STATUS_OK;
+    return instance_fail(c, fn, "output derivatives are not provided (maxOutputDerivativeOrder = 0)");
+}
+
+typedef struct {
+    Instance *c;
+    double t_communication;
+    double u[LTCAR_NU];
+    CarParameters p;
+} StepContext;
+
+static int step_right_hand_side(void *context, double t, const double y[INTEGRATOR_N], double dy[INTEGRATOR_N])
+{
+    StepContext *sc = (StepContext *)context;
+    double input[LTCAR_NU];
+    CarValues e;
+    for (int i = 0; i < LTCAR_NU; i++)
+        input[i] = sc->u[i] + sc->c->s.input_derivative[i] * (t - sc->t_communication);
+    if (ltcar_evaluate_values(&sc->p, y, input, &e, sc->c->message, sizeof sc->c->message) != LTCAR_OK) return 1;
+    for (int i = 0; i < LTCAR_NX; i++) dy[i] = e.der[i];
+    return 0;
+}
+
+Status instance_do_step(Instance *c, const char *fn, double current_communication_point,
+                        double communication_step_size)
+{
+    char detail[MESSAGE_BUFFER_SIZE];
+    CHECK(c, fn, MODE_STEP_COMPLETE, INTERFACE_CO_SIMULATION);
+    const double t0 = current_communication_point, h = communication_step_size;
+    if (!isfinite(t0) || !isfinite(h) || !(h > 0.0)) {
+        snprintf(detail, sizeof detail, "communicationStepSize = %g must be positive and finite, "
+                 "currentCommunicationPoint = %g finite", h, t0);
+        return instance_fail(c, fn, detail);
+    }
+    if (fabs(t0 - c->s.time) > 1e-9 * fmax(1.0, fabs(c->s.time))) {
+        snprintf(detail, sizeof detail, "currentCommunicationPoint = %.17g differs from the FMU's time %.17g", t0,
+                 c->s.time);
+        return instance_fail(c, fn, detail);
+    }
+    double t_end = t0 + h;
+    if (c->stop_time_defined && t_end > c->stop_time * (1.0 + 1e-12) + 1e-12) {
+        snprintf(detail, sizeof detail, "step to t = %.17g goes past the stopTime %.17g of the experiment", t_end,
+                 c->stop_time);
+        return instance_fail(c, fn, detail);
+    }
+    StepContext sc;
+    sc.c = c;
+    sc.t_communication = t0;
+    ltcar_parameters(c->s.real, c->s.integer, &sc.p);
+    double y[LTCAR_NX], rel_tol, max_step, t_reached;
+    current_state_and_input(c, y, sc.u);
+    ltcar_step_settings(c->s.real, &rel_tol, &max_step);
+    IntegratorResult res = dopri5_advance(step_right_hand_side, &sc, t0, t_end, y, rel_tol, max_step,
+                                          &c->s.integrator, &t_reached);
+    if (res != INTEGRATOR_OK) {
+        if (res == INTEGRATOR_MODEL_FAILED)
+            snprintf(detail, sizeof detail, "model evaluation failed at t = %.17g: %.900s", t_reached, c->message);
+        else
+            snprintf(detail, sizeof detail, "integrator step size underflow (steps below round-off, or more than "
+                     "10^5 steps per second of simulated time) at t = %.17g: the model is too stiff or not smooth "
+                     "here", t_reached);
+        return instance_fail(c, fn, detail);
+    }
+    for (int i = 0; i < LTCAR_NX; i++) c->s.real[STATE_VRS[i]] = y[i];
+    for (int i = 0; i < LTCAR_NU; i++) c->s.input_derivative[i] = 0.0;
+    c->s.time = t_end;
+    c->values_valid = 0;
+    return STATUS_OK;
+}
