@@ -193,11 +193,29 @@ def test_binary_exports_the_fmi3_functions_only(unzipped):
     lib = ctypes.CDLL(str(so))
     missing = [f for f in declared if not hasattr(lib, f)]
     assert not missing, f"not exported: {missing}"
-    leaked = [f for f in ("fmi2Instantiate", "fmi2GetReal", "fmi2DoStep", "ltcar_evaluate", "fail") if hasattr(lib, f)]
+    leaked = [f for f in ("fmi2Instantiate", "fmi2GetReal", "fmi2DoStep", "ltcar_evaluate", "instance_init")
+              if hasattr(lib, f)]
     assert not leaked, f"internal symbols exported: {leaked}"
     import subprocess
     out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
     if out.returncode == 0:  # nm is there: the exact export list
+        exported = sorted(line.split()[-1] for line in out.stdout.splitlines() if line.split())
+        assert exported == declared
+
+
+def test_fmi2_binary_exports_the_fmi2_functions_only(unzipped):
+    """The FMI 2.0 binary of the same core: every fmi2 function of the standard header, nothing else."""
+    header = FMI3_HEADER.parent / "fmi2Functions.h"
+    declared = sorted(set(__import__("re").findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", header.read_text())))
+    assert len(declared) > 40
+    so = Path(unzipped["fmi2"]) / "binaries" / "linux64" / "ltcar.so"
+    lib = ctypes.CDLL(str(so))
+    assert not [f for f in declared if not hasattr(lib, f)]
+    leaked = [f for f in ("instance_init", "instance_do_step", "ltcar_evaluate", "ltcar_parameters") if hasattr(lib, f)]
+    assert not leaked, f"internal symbols exported: {leaked}"
+    import subprocess
+    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
+    if out.returncode == 0:
         exported = sorted(line.split()[-1] for line in out.stdout.splitlines() if line.split())
         assert exported == declared
 
