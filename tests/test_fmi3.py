@@ -11,7 +11,7 @@
 - directional derivatives equal the FMI 2.0 ones, the adjoint is the transpose of the forward Jacobian;
 - FMU state get/set/serialize replays bitwise, also in a fresh instance, and the serialized state is
   byte for byte that of the FMI 2.0 FMU after the same run;
-- calls the adapter cannot serve return fmi3Error with a logged message, and fmi3Reset recovers.
+- calls the FMI 3.0 front end cannot serve return fmi3Error with a logged message, and fmi3Reset recovers.
 """
 from __future__ import annotations
 

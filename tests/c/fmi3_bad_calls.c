@@ -1,12 +1,13 @@
 /* Bad calls into the FMI 3.0 binary, for a build with address and undefined-behaviour sanitizers.
  *
- * Loads the FMU binary with dlopen and makes every kind of call the adapter must refuse (NULL instance,
+ * Loads the FMU binary with dlopen and makes every kind of call the FMI 3.0 front end must refuse (NULL instance,
  * NULL arrays, wrong counts, unknown and wrongly typed value references, the independent variable,
  * non-finite values and seeds, out-of-range integers, unsupported functions, NULL output arguments,
  * damaged FMU states): each must return fmi3Error (or the documented status) with a message through
  * logMessage, and never crash. After each refusal fmi3Reset gives an instance that simulates again.
  * Prints how many calls it made.
  * Usage: fmi3_bad_calls BINARY TOKEN VR(time) VR(v_x) VR(delta) VR(variant) VR(der(v_x))
+ * (`make test-c-fmi3` runs it on the sanitizer build, with the arguments from the FMI 3.0 modelDescription.xml)
  */
 #include <dlfcn.h>
 #include <math.h>
