@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
 """Generate the FMI 3.0 view of modelDescription.xml (the one list of variables).
 
-The FMI 3.0 FMU is the FMI 2.0 implementation behind a thin adapter
-(fmu_src/fmi3_glue.c), so its model description is a translation of the
-FMI 2.0 one, never a second hand-written list. This script writes
+The FMI 3.0 FMU is the model and its version-neutral instance core behind
+the FMI 3.0 front end (fmu_src/fmi3Functions.c), so its model description is
+a translation of the FMI 2.0 one, never a second hand-written list. This script writes
 
   * the FMI 3.0 modelDescription.xml: instantiationToken = the FMI 2.0 guid,
     Float64/Enumeration variables with the FMI 2.0 value references, the
@@ -25,15 +25,13 @@ Nominal values (Float64 only), first rule that applies:
      speeds 20 m/s, accelerations 10 m/s2, forces 10 kN, ...);
   4. none (FMI default 1).
 
-The source files of the FMI 3.0 build are the FMI 2.0 <SourceFiles> with the
-.c files that the adapter #includes (a single translation unit, so that the
-FMI 2.0 functions stay internal to the binary) replaced by the adapter.
+The source files of the FMI 3.0 build are given on the command line (the
+Makefile's list); the script reads no C.
 
-Usage: gen_fmi3_description.py MODEL_DESCRIPTION FMI3_GLUE_C OUT_MODEL_DESCRIPTION OUT_BUILD_DESCRIPTION OUT_HEADER
+Usage: gen_fmi3_description.py MODEL_DESCRIPTION OUT_MODEL_DESCRIPTION OUT_BUILD_DESCRIPTION OUT_HEADER SOURCE.c...
 """
 from __future__ import annotations
 
-import re
 import sys
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
@@ -51,7 +49,7 @@ COMMON_FLAGS = {"canGetAndSetFMUstate": "canGetAndSetFMUState", "canSerializeFMU
                 "needsExecutionTool": "needsExecutionTool"}
 CS_FLAGS = {"canHandleVariableCommunicationStepSize": "canHandleVariableCommunicationStepSize",
             "maxOutputDerivativeOrder": "maxOutputDerivativeOrder"}
-# FMI 2.0 attributes with no FMI 3.0 counterpart in this adapter
+# FMI 2.0 attributes with no FMI 3.0 counterpart in this FMU
 DROPPED = {"modelIdentifier", "canNotUseMemoryManagementFunctions", "completedIntegratorStepNotNeeded",
            "canInterpolateInputs", "canRunAsynchronuously"}
 DEPENDENCY_KINDS = {"dependent", "constant", "fixed", "tunable", "discrete"}
@@ -84,7 +82,7 @@ def nominal_of(typ: ET.Element) -> str | None:
     return UNIT_SCALES.get(typ.get("unit"))
 
 
-def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None:
+def main(src: str, out_md: str, out_bd: str, out_header: str, sources: list[str]) -> None:
     root = ET.parse(src).getroot()
     if root.get("fmiVersion") != "2.0":
         fail(f"{src}: expected an FMI 2.0 model description")
@@ -140,7 +138,8 @@ def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None
         for st in types.findall("SimpleType"):
             body = st[0]
             if body.tag == "Enumeration":
-                lines.append(f"    <EnumerationType{attrs(name=st.get('name'), description=st.get('description'), quantity=body.get('quantity'))}>")
+                enum_attrs = attrs(name=st.get('name'), description=st.get('description'), quantity=body.get('quantity'))
+                lines.append(f"    <EnumerationType{enum_attrs}>")
                 for item in body.findall("Item"):
                     lines.append("      <Item" + attrs(name=item.get("name"), value=item.get("value"),
                                                       description=item.get("description")) + "/>")
@@ -160,10 +159,13 @@ def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None
     if de is not None:
         lines += ["", f"  <DefaultExperiment{attrs(**de.attrib)}/>"]
 
+    has_seconds = units is not None and any(u.get('name') == 's' for u in units)
+    time_attrs = attrs(name='time', valueReference=time_vr, causality='independent', variability='continuous',
+                       unit='s' if has_seconds else None, description='Simulation time (FMI 3.0 independent variable)')
     lines += ["", "  <ModelVariables>",
-              f"    <Float64{attrs(name='time', valueReference=time_vr, causality='independent', variability='continuous', unit='s' if units is not None and any(u.get('name') == 's' for u in units) else None, description='Simulation time (FMI 3.0 independent variable)')}/>"]
+              f"    <Float64{time_attrs}/>"]
     state_vrs, state_nominals, derivative_vrs = [], [], []
-    for index, sv in enumerate(svs, start=1):
+    for sv in svs:
         typ = sv[0]
         common = dict(name=sv.get("name"), valueReference=sv.get("valueReference"), description=sv.get("description"),
                       causality=sv.get("causality"), variability=sv.get("variability"), initial=sv.get("initial"))
@@ -185,10 +187,10 @@ def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None
             lines.append("    <Enumeration" + attrs(**common, declaredType=typ.get("declaredType"), quantity=typ.get("quantity"),
                                                     min=typ.get("min"), max=typ.get("max"), start=typ.get("start")) + "/>")
         else:
-            fail(f"variable {sv.get('name')}: type {typ.tag} is not handled by the FMI 3.0 adapter")
+            fail(f"variable {sv.get('name')}: type {typ.tag} is not handled by the FMI 3.0 front end")
     lines.append("  </ModelVariables>")
     if derivative_vrs != sorted(derivative_vrs):
-        fail("state derivatives must be declared in value-reference order (the order of the C glue's state vector)")
+        fail("state derivatives must be declared in value-reference order (the order of the C core's state vector)")
 
     ms = root.find("ModelStructure")
     lines += ["", "  <ModelStructure>"]
@@ -215,18 +217,15 @@ def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None
         fh.write("\n".join(lines))
 
     # ---- buildDescription.xml
-    files2 = [f.get("name") for f in (me if me is not None else cs).find("SourceFiles")]
-    with open(glue, encoding="utf-8") as fh:
-        included = set(re.findall(r'^\s*#\s*include\s+"([^"]+\.c)"', fh.read(), flags=re.M))
-    missing = included - set(files2)
-    if missing:
-        fail(f"{glue} includes {sorted(missing)}, which are not FMI 2.0 SourceFiles")
-    glue_name = glue.replace("\\", "/").rsplit("/", 1)[-1]
-    files3 = [f for f in files2 if f not in included] + [glue_name]
+    files3 = [f.replace("\\", "/").rsplit("/", 1)[-1] for f in sources]
+    if not files3 or not all(f.endswith(".c") for f in files3) or len(set(files3)) != len(files3):
+        fail(f"the FMI 3.0 source files must be distinct .c files, got {sources}")
+    build_attrs = attrs(modelIdentifier=model_identifier, description='Shared library of the FMI 3.0 FMU: compile '
+                        'the source files below into ' + model_identifier + ' with the FMI 3.0 headers on the include path')
     bd = ['<?xml version="1.0" encoding="UTF-8"?>',
           "<!-- Generated by fmu_src/gen_fmi3_description.py. Do not edit. -->",
           '<fmiBuildDescription fmiVersion="3.0">',
-          f"  <BuildConfiguration{attrs(modelIdentifier=model_identifier, description='Shared library of the FMI 3.0 FMU: compile the source files below into ' + model_identifier + ' with the FMI 3.0 headers on the include path')}>",
+          f"  <BuildConfiguration{build_attrs}>",
           '    <SourceFileSet language="C11" compiler="gcc" compilerOptions="-O2 -fvisibility=hidden">']
     bd += [f"      <SourceFile{attrs(name=f)}/>" for f in files3]
     bd += ['      <IncludeDirectory name="."/>', "    </SourceFileSet>",
@@ -235,13 +234,14 @@ def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None
     with open(out_bd, "w", encoding="utf-8") as fh:
         fh.write("\n".join(bd))
 
-    # ---- C header for the adapter
+    # ---- C header for the FMI 3.0 front end
     hdr = ["/* Generated from modelDescription.xml by fmu_src/gen_fmi3_description.py. Do not edit. */",
            "#ifndef LTCAR_FMI3_VARIABLES_H", "#define LTCAR_FMI3_VARIABLES_H", "",
            f"#define FMI3_TIME_VR {time_vr}u /* the independent variable time */",
            f"#define FMI3_N_STATES {len(state_vrs)}", "",
            "/* Nominal values of the continuous states, in state-vector order (as in modelDescription.xml) */",
-           "static const double FMI3_STATE_NOMINALS[FMI3_N_STATES] = {" + ", ".join(repr(float(n)) for n in state_nominals) + "};",
+           "static const double FMI3_STATE_NOMINALS[FMI3_N_STATES] = {"
+           + ", ".join(repr(float(n)) for n in state_nominals) + "};",
            "static const unsigned FMI3_STATE_VRS[FMI3_N_STATES] = {" + ", ".join(f"{v}u" for v in state_vrs) + "};",
            "", "#endif", ""]
     with open(out_header, "w", encoding="utf-8") as fh:
@@ -249,6 +249,6 @@ def main(src: str, glue: str, out_md: str, out_bd: str, out_header: str) -> None
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 6:
+    if len(sys.argv) < 6:
         sys.exit(__doc__)
-    main(*sys.argv[1:])
+    main(*sys.argv[1:5], sources=sys.argv[5:])

@@ -9,7 +9,7 @@ from fmpy.fmi1 import FMICallException
 from harness.fmi import FmuInstance
 from harness.fmi.instance import CO_SIMULATION
 
-HEADER = 8 + 8 * 4 + 8  # magic, eight u32 fields, time (layout documented in fmu_src/fmi2_glue.c)
+HEADER = 8 + 8 * 4 + 8  # magic, eight u32 fields, time (layout documented in fmu_src/instance.c)
 
 
 def _fnv1a(data: bytes) -> int:
