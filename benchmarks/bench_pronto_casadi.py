@@ -3,7 +3,7 @@
 Problem: the LT-CAR (sports car) on the chicane path of harness.manoeuvres at the 100 % speed profile,
 desired curve the quasi-static curve (LT-CAR equilibria, LT2-CAR beyond the fold), grid dt = 0.02 s,
 the explore command's chicane weights (Q over the states, R 1e-3 steering, 1e-2 driven-axle slip,
-1 the other axle's slip, P1 = Q; harness/commands/explore.py), x(0) = desired
+1 the other axle's slip, P1 = Q; harness/exploration_studies.py), x(0) = desired
 x(0), inputs u = (delta, kappa) with kappa the driven axle's slip as in the paper (`--inputs all`: both
 slips free). Both solvers get the same discrete problem (RK4 with held inputs, trapezoidal state cost,
 rectangle input cost) and the same initial trajectory xi_0 = P(xi_d) (PRONTO's projection of the
