@@ -16,25 +16,21 @@ Measured in one run, the finite differences being the baseline:
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from harness.commands.explore import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights  # noqa: E402
-from harness.exploration import controlled_inputs, input_columns, quasi_static_curve  # noqa: E402
-from harness.manoeuvres import chicane  # noqa: E402
-from harness.presets import resolve_car  # noqa: E402
-from harness.pronto import lq  # noqa: E402
-from harness.pronto.cost import LeastSquaresCost  # noqa: E402
-from harness.pronto.fmi_model import FmiModel  # noqa: E402
-from harness.pronto.projection import Trajectory, project  # noqa: E402
-from harness.pronto.regulator import RegulatorWeights, lqr_gains  # noqa: E402
-from harness.pronto.solver import ProntoOptions, pronto  # noqa: E402
-from harness.quasi_static import QuasiStaticSolver  # noqa: E402
+from harness.exploration import controlled_inputs, input_columns, quasi_static_curve
+from harness.exploration_studies import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights
+from harness.manoeuvres import chicane
+from harness.presets import resolve_car
+from harness.pronto import lq
+from harness.pronto.cost import LeastSquaresCost
+from harness.pronto.fmi_model import FmiModel
+from harness.pronto.projection import Trajectory, project
+from harness.pronto.regulator import RegulatorWeights, lqr_gains
+from harness.pronto.solver import ProntoOptions, pronto
+from harness.quasi_static import QuasiStaticSolver
 
 
 def best_of(fn, repeat: int) -> tuple[float, object]:

@@ -48,6 +48,22 @@ static inline void AD2_F(derivatives)(const AD2_T *a, int n, double *g, double *
     }
 }
 
+/* the stored derivative of largest magnitude, a non-finite one first (for messages) */
+static inline double AD2_F(largest_derivative)(const AD2_T *a)
+{
+    const int n = (int)a->s[AD2_HI] - (int)a->s[AD2_LO];
+    double best = 0.0;
+    for (int q = AD2_G; q < AD2_G + n; q++)
+        if (!isfinite(a->s[q]) || fabs(a->s[q]) > fabs(best)) { best = a->s[q]; if (!isfinite(best)) return best; }
+    for (int i = 0; i < n; i++)
+        for (int j = i; j < n; j++) {
+            const double d = a->s[AD2_ROW(AD2_W, i) + j];
+            if (!isfinite(d)) return d;
+            if (fabs(d) > fabs(best)) best = d;
+        }
+    return best;
+}
+
 static inline AD2_T AD2_F(const)(double v)
 {
     AD2_T r;

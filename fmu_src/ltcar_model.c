@@ -52,6 +52,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define S(op) ad_##op
 #define FN(name) name##_ad
 #define VAL(x) ((x).v)
+#define TAN(x) ((x).d)
 #define EVALUATE ltcar_evaluate
 #define EVALUATION CarEvaluation
 #include "ltcar_model_body.h"
@@ -59,6 +60,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef S
 #undef FN
 #undef VAL
+#undef TAN
 #undef EVALUATE
 #undef EVALUATION
 
@@ -67,6 +69,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define S(op) re_##op
 #define FN(name) name##_re
 #define VAL(x) (x)
+#define TAN(x) ((void)(x), 0.0)
 #define EVALUATE ltcar_evaluate_values
 #define EVALUATION CarValues
 #include "ltcar_model_body.h"
@@ -74,6 +77,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef S
 #undef FN
 #undef VAL
+#undef TAN
 #undef EVALUATE
 #undef EVALUATION
 
@@ -82,6 +86,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define S(op) ad2_##op
 #define FN(name) name##_ad2
 #define VAL(x) ((x).s[AD2_V])
+#define TAN(x) ad2_largest_derivative(&(x)) /* in messages: the derivative that is not finite */
 #define EVALUATE ltcar_evaluate_second_order
 #define EVALUATION CarEvaluation2
 #include "ltcar_model_body.h"
@@ -89,6 +94,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef S
 #undef FN
 #undef VAL
+#undef TAN
 #undef EVALUATE
 #undef EVALUATION
 
@@ -97,6 +103,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define S(op) ad2w_##op
 #define FN(name) name##_ad2w
 #define VAL(x) ((x).s[AD2_V])
+#define TAN(x) ad2w_largest_derivative(&(x))
 #define EVALUATE ltcar_evaluate_second_order_windowed
 #define EVALUATION CarEvaluation2w
 #include "ltcar_model_body.h"

@@ -2,7 +2,7 @@
 
 Everything here is read off slices computed through the FMU (harness.manifold); nothing is
 hard-coded. The claims of Section III are stated as the paper makes them and then checked against
-what the model gives with the paper's own parameters (see PAPER-NOTES item 13): a claim that does
+what the model gives with the paper's own parameters (docs/paper-errata.md E18, E19): a claim that does
 not reproduce is reported as such, in plain words.
 """
 from __future__ import annotations
@@ -14,8 +14,7 @@ from typing import Sequence
 
 import numpy as np
 
-from harness.manifold import (LINEAR_SLIP, Slice, counter_steering, stability_crossings,
-                              understeer_gradient)
+from harness.manifold import LINEAR_SLIP, Slice, counter_steering, stability_crossings, understeer_gradient
 
 G = 9.81
 NEARLY_NEUTRAL = math.radians(0.5) / G   # |K_us| below 0.5 deg per g counts as nearly neutral
@@ -70,7 +69,7 @@ def _stiffness_note(p: dict) -> str:
     k = (1.0 / cf - 1.0 / cr) / p["g"]
     return (f"Cornering stiffness per unit load d_y c_y b_y: front {cf:.2f}, rear {cr:.2f}; with stiffness "
             f"proportional to load the linear-limit K_us = (1/g)(1/C_f - 1/C_r) = {k:+.5f} rad/(m/s^2) "
-            f"({'oversteering' if k < 0 else 'understeering'}) whatever the mass distribution (PAPER-NOTES item 13)")
+            f"({'oversteering' if k < 0 else 'understeering'}) whatever the mass distribution (docs/paper-errata.md E18)")
 
 
 def _same_k0_note(k: dict, ksal: dict) -> str:
@@ -204,7 +203,7 @@ def check_claims(slices: Sequence[Slice], sensitivity: Sequence[Slice] = (),
             "Corollary 2.6: for the Appendix A parameters the extended mass matrix is invertible",
             f"smallest det along all traced curves: {min(dets):.4g} (> 0)", min(dets) > 0))
 
-    # 9. loss-function form (PAPER-NOTES item 11)
+    # 9. loss-function form (docs/paper-errata.md E10)
     if printed_loss:
         rows, changes = [], {}
         for p in printed_loss:
@@ -216,7 +215,7 @@ def check_claims(slices: Sequence[Slice], sensitivity: Sequence[Slice] = (),
                 changes.setdefault(p.spec.car, []).append(p.fold_a_lat / std[0].fold_a_lat - 1.0)
         sal_change = min(changes.get("saloon", [float("nan")]))
         claims.append(Claim("loss_function_form",
-                            "(PAPER-NOTES 11, not the paper) the printed loss function changes the front-wheel-drive "
+                            "(docs/paper-errata.md E10, not the paper) the printed loss function changes the front-wheel-drive "
                             "saloon's lateral limit a lot",
                             f"saloon fold at least {100 * sal_change:+.0f} % with the printed form; " + "; ".join(rows),
                             (sal_change > 0.1) if "saloon" in changes else None, {"relative_change": changes}))
@@ -356,3 +355,24 @@ def plot_fig4(sens: Sequence[Slice], path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def report_section(out_dir: Path):
+    """The equilibrium-manifold report section (harness.report.Section) from a study's output folder
+    (harness.manifold_study.write_manifold_outputs): summary, the paper's claims checked, the figures."""
+    import json
+
+    from harness.report import Section, esc
+    out_dir = Path(out_dir)
+    claims = json.loads((out_dir / "claims.json").read_text())
+    rows = "".join(
+        f"<tr><td>{esc(c['paper'])}</td><td>{esc(c['finding'])}</td>"
+        f"<td class=\"{'pass' if c['reproduces'] else 'fail'}\">{'yes' if c['reproduces'] else 'no'}</td></tr>"
+        for c in claims)
+    html = (f"<p>Slices of the equilibrium manifold (Section III) traced by predictor-corrector continuation "
+            f"on the FMU; files in <code>{esc(out_dir)}</code>.</p>"
+            f"<pre>{esc((out_dir / 'summary.txt').read_text())}</pre>"
+            f"<h3>The paper's claims, checked</h3><table><tr><th>paper</th><th>this model</th>"
+            f"<th>reproduces</th></tr>{rows}</table>")
+    images = [(p.stem, p.read_bytes()) for p in sorted(out_dir.glob("fig*.png"))]
+    return Section("Equilibrium manifold (Section III)", html, images)

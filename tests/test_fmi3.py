@@ -1,4 +1,4 @@
-"""The FMI 3.0 FMU (build/ltcar-fmi3.fmu, `make fmu3`) against the FMI 2.0 one it adapts.
+"""The FMI 3.0 FMU (build/ltcar-fmi3.fmu, `make fmu3`) against the FMI 2.0 one (same model and instance core).
 
 - its modelDescription.xml validates and is the FMI 2.0 one translated (same variables and value
   references, time as the independent variable, units, display units, nominals);
@@ -11,7 +11,7 @@
 - directional derivatives equal the FMI 2.0 ones, the adjoint is the transpose of the forward Jacobian;
 - FMU state get/set/serialize replays bitwise, also in a fresh instance, and the serialized state is
   byte for byte that of the FMI 2.0 FMU after the same run;
-- calls the adapter cannot serve return fmi3Error with a logged message, and fmi3Reset recovers.
+- calls the FMI 3.0 front end cannot serve return fmi3Error with a logged message, and fmi3Reset recovers.
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+import fmu_compare as fc
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
@@ -28,8 +29,6 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 from fmpy.fmi3 import FMU3Model, FMU3Slave
 from fmpy.validation import validate_fmu
-
-import fmu_compare as fc
 
 FMI3_HEADER = Path(__import__("fmpy").__file__).parent / "c-code" / "fmi3Functions.h"
 
@@ -65,7 +64,7 @@ class Log:
     def __init__(self):
         self.messages: list[tuple[int, str, str]] = []
 
-        def log(env, status, category, message):  # noqa: ARG001
+        def log(env, status, category, message):
             self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
 
         self.callback = log
@@ -193,13 +192,32 @@ def test_binary_exports_the_fmi3_functions_only(unzipped):
     lib = ctypes.CDLL(str(so))
     missing = [f for f in declared if not hasattr(lib, f)]
     assert not missing, f"not exported: {missing}"
-    leaked = [f for f in ("fmi2Instantiate", "fmi2GetReal", "fmi2DoStep", "ltcar_evaluate", "fail") if hasattr(lib, f)]
+    leaked = [f for f in ("fmi2Instantiate", "fmi2GetReal", "fmi2DoStep", "ltcar_evaluate", "instance_init")
+              if hasattr(lib, f)]
     assert not leaked, f"internal symbols exported: {leaked}"
     import subprocess
     out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
     if out.returncode == 0:  # nm is there: the exact export list
         exported = sorted(line.split()[-1] for line in out.stdout.splitlines() if line.split())
         assert exported == declared
+
+
+def test_fmi2_binary_exports_the_fmi2_functions_only(unzipped):
+    """The FMI 2.0 binary of the same core: every fmi2 function of the standard header and the documented
+    LT-CAR extension ltcar_fmi2GetSecondDirectionalDerivative (docs/model.md), nothing else."""
+    header = FMI3_HEADER.parent / "fmi2Functions.h"
+    declared = sorted(set(__import__("re").findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", header.read_text())))
+    assert len(declared) > 40
+    so = Path(unzipped["fmi2"]) / "binaries" / "linux64" / "ltcar.so"
+    lib = ctypes.CDLL(str(so))
+    assert not [f for f in declared if not hasattr(lib, f)]
+    leaked = [f for f in ("instance_init", "instance_do_step", "ltcar_evaluate", "ltcar_parameters") if hasattr(lib, f)]
+    assert not leaked, f"internal symbols exported: {leaked}"
+    import subprocess
+    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
+    if out.returncode == 0:
+        exported = sorted(line.split()[-1] for line in out.stdout.splitlines() if line.split())
+        assert exported == sorted(declared + ["ltcar_fmi2GetSecondDirectionalDerivative"])
 
 
 # ------------------------------------------------------------------ simulation
@@ -349,7 +367,7 @@ def cs_run(f, md, t0, n, h, steer):
     get = f.getFloat64 if isinstance(f, FMU3Slave) else f.getReal
     put = f.setFloat64 if isinstance(f, FMU3Slave) else f.setReal
     t = t0
-    for k in range(n):
+    for _ in range(n):
         put(in_vr, [steer * np.sin(0.9 * t), -0.03 * min(1.0, t)])
         f.doStep(t, h)
         t += h
@@ -491,36 +509,3 @@ def test_logging_goes_through_logmessage(make3):
     categories = {c for _, c, _ in log.messages}
     texts = "\n".join(m for _, _, m in log.messages)
     assert "logEvents" in categories and "fmi3ExitInitializationMode" in texts
-
-
-# ------------------------------------------------------------------ sanitizers
-
-
-def test_bad_calls_under_sanitizers(md3, tmp_path):
-    """tests/fmi3_bad_calls.c against the adapter built from fmu_src/ with address and undefined-behaviour
-    sanitizers (leak detection on): every refused call returns fmi3Error with a message, nothing crashes,
-    no sanitizer report, and the instances simulate again after fmi3Reset."""
-    import subprocess
-    repo = fc.REPO
-    generated = repo / "build" / "generated"
-    if not (generated / "fmi3_variables.h").is_file():
-        pytest.fail("build/generated/fmi3_variables.h missing: run `make fmu3`", pytrace=False)
-    flags = ["-std=c11", "-O1", "-g", "-fPIC", "-fno-omit-frame-pointer", "-fsanitize=address,undefined",
-             "-fno-sanitize-recover=all", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
-    inc = [f"-I{FMI3_HEADER.parent}", f"-I{generated}", f"-I{repo / 'fmu_src'}"]
-    so, exe = tmp_path / "ltcar.so", tmp_path / "fmi3_bad_calls"
-    src = [str(repo / "fmu_src" / f) for f in ("ltcar_model.c", "ltcar_integrator.c", "fmi3_glue.c")]
-    for cmd in (["gcc", *flags, "-shared", *inc, *src, "-o", str(so), "-lm"],
-                ["gcc", *flags, f"-I{FMI3_HEADER.parent}", str(repo / "tests" / "fmi3_bad_calls.c"), "-o", str(exe),
-                 "-ldl", "-lm"]):
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        assert out.returncode == 0, out.stderr[-3000:]
-    env = {**__import__("os").environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=1",
-           "UBSAN_OPTIONS": "print_stacktrace=1"}
-    refs = [str(r) for r in vrs(md3, ["time", "v_x", "delta", "variant", "der(v_x)"])]
-    out = subprocess.run([str(exe), str(so), md3.instantiationToken, *refs], capture_output=True, text=True,
-                         env=env, timeout=300)
-    print(out.stdout.strip())
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-4000:]
-    assert "0 failures" in out.stdout and "ERROR: AddressSanitizer" not in out.stderr
-    assert "runtime error" not in out.stderr

@@ -8,7 +8,7 @@ import contextlib
 import numpy as np
 import pytest
 
-from harness.fmu import DEFAULT_FMU, ModelEvaluationError
+from harness.fmi import DEFAULT_FMU, ModelEvaluationError
 from harness.presets import resolve_car
 
 needs_fmu = pytest.mark.skipif(not DEFAULT_FMU.is_file(), reason="build the FMU with `make fmu`")
