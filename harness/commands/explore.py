@@ -6,7 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
+
+from harness.commands.common import FMU_HELP, output_dir
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,8 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "speeds on a circuit")
     p.add_argument("--car", default=None, help="car preset or parameter file (chicane: the reference's car, "
                                                "else adams; track: sports)")
-    p.add_argument("--out", required=True, help="output directory")
-    p.add_argument("--fmu", default=None, help="FMU path (default build/ltcar.fmu)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    p.add_argument("--fmu", default=None, help=FMU_HELP)
     p.add_argument("--speeds", default="20:25:1", help="track: first:last:step speeds [m/s] (default 20:25:1)")
     p.add_argument("--dt", type=float, default=0.05, help="track: time step of the grid [s] (default 0.05)")
     p.add_argument("--track", choices=("study", "handling"), default="study",
@@ -47,14 +48,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-class _IterationCounter:
-    """One tqdm counter per continuation step (the number of iterations is not known in advance)."""
+class IterationCounter:
+    """One tqdm counter per continuation step: the number of PRONTO iterations is not known in advance,
+    so the bar counts them (no total) and shows the cost, -Dg.zeta, the step length and the direction."""
 
-    def __init__(self) -> None:
+    def __init__(self, enabled: bool = True) -> None:
         self._bar = None
         self._key = None
+        self.enabled = enabled
 
     def __call__(self, label: str, curve: str, rec) -> None:
+        if not self.enabled:
+            return
         from tqdm import tqdm
         if (label, curve) != self._key:
             self.close()
@@ -70,15 +75,36 @@ class _IterationCounter:
             self._bar = None
 
 
+def human_summary(summary: dict) -> list[str]:
+    """A few lines for the terminal from a study's summary (the whole summary is in summary.json)."""
+    lines = [f"{summary.get('study', 'study')}, car {summary.get('car')}: "
+             f"{'all problems converged' if summary.get('all_converged') else 'NOT all problems converged'}"]
+    groups = [("", summary.get("steps"))] + [(f"{v}: ", summary.get(v)) for v in ("lt_car", "bicycle")]
+    for prefix, steps in groups:
+        for e in steps or []:
+            text = (f"  {prefix}{e['name']}: {e['iterations']} iterations, "
+                    f"{'converged' if e['converged'] else 'not converged (' + str(e.get('status')) + ')'}, "
+                    f"cost {e['final_cost']:.4g}, {e['seconds']:.0f} s")
+            fig = e.get("figures") or {}
+            if "max_path_error_m" in fig:
+                text += f", max path error {fig['max_path_error_m']:.3g} m, min speed {fig['min_speed_m_s']:.3g} m/s"
+            lines.append(text)
+    err = summary.get("errors_vs_100")
+    if isinstance(err, dict):
+        shown = ", ".join(f"{k} {v:.3g}" for k, v in err.items() if isinstance(v, (int, float)))
+        if shown:
+            lines.append(f"  errors against chicane_100: {shown}")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
     from harness.exploration_report import report_section
     from harness.exploration_studies import ChicaneStudy, TrackStudy, parse_speeds, run_chicane_study, run_track_study
     from harness.pronto.solver import ProntoOptions
     from harness.report import Report
     options = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    counter = _IterationCounter()
+    out = output_dir(args.out)
+    counter = IterationCounter()
     t0 = time.perf_counter()
     try:
         if args.study == "chicane":
@@ -103,5 +129,8 @@ def run(args: argparse.Namespace) -> int:
         report = Report(f"PRONTO exploration: {args.study}")
         report.extend([report_section(out)])
         report.write(out / "report.html")
-    print(json.dumps(summary.get("headline", {}), indent=1))
+    for line in human_summary(summary):
+        print(line)
+    print(f"wrote {out / 'summary.json'}" + ("" if args.no_plot else f" and {out / 'report.html'}")
+          + f" ({summary['wall_seconds']:.0f} s)")
     return 0 if summary.get("all_converged") else 1

@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.manifold import SPECIAL_SWEEP_KEYS
+from harness.commands.common import FMU_HELP
+
+# harness.manifold.SPECIAL_SWEEP_KEYS (tests/test_cli_help.py checks they agree)
+SPECIAL_SWEEP_KEYS = {"cg_b": "rear contact to centre of mass distance b at a fixed wheelbase a + b",
+                      "tire_scale": "factor on the tire peak coefficients d_x, d_y of both axles"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,8 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--car", nargs="+", default=["saloon", "sports"],
                    help="preset name(s) (saloon, sports, adams) or parameter file(s) (default: saloon sports)")
     p.add_argument("--speeds", nargs="+", type=float, default=[10.0, 20.0, 30.0, 40.0],
-                   help="speeds v [m/s] (default 10 20 30 40)")
-    p.add_argument("--out", required=True, help="output directory")
+                   help="speeds v [m/s] of the slices (default 10 20 30 40)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--loss-function-form", choices=("standard", "printed"), default="standard",
                    help="combined-slip loss function: the Magic Formula's (standard, default) or the form printed "
                         "in the paper (docs/paper-errata.md)")
@@ -38,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dask", default=None, metavar="tcp://HOST:PORT",
                    help="run the slices on this Dask distributed scheduler (default: local processes)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (1: serial; default: cores)")
-    p.add_argument("--fmu", default=None, help="FMU path (default build/ltcar.fmu)")
+    p.add_argument("--fmu", default=None, help=FMU_HELP)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary on stdout")
     p.set_defaults(func=run)

@@ -5,8 +5,10 @@ import argparse
 import time
 from pathlib import Path
 
-from harness.crosscheck import REFERENCE_DIR
-from harness.manoeuvres import CASE_NAMES, validate_case_name
+# harness.crosscheck.REFERENCE_DIR and harness.manoeuvres.CASE_NAMES (tests/test_cli_help.py checks they agree)
+REFERENCE_DIR = Path("reference_data")
+CASE_NAMES = ("chicane_050", "chicane_060", "chicane_070", "chicane_080", "chicane_090", "chicane_100", "dlc_080",
+              "circle_r60", "handling_track")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -44,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
         for name in CASE_NAMES:
             print(f"{name:16s} {get_manoeuvre(name).title}")
         return 0
+    from harness.manoeuvres import validate_case_name
     names = list(CASE_NAMES) if args.all else [validate_case_name(n) for n in args.case]
     if not (0 < args.step <= 0.005):
         raise ValueError(f"--step must lie in (0, 0.005] s, got {args.step}")

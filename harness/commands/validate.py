@@ -1,39 +1,82 @@
 """`validate`: co-simulate the FMU against the reference cases and write metrics.csv and report.html
-(harness.validation).
+(harness.validation), optionally a JUnit XML file for CI (harness.junit).
 
-    .venv/bin/python -m harness validate [--fmu PATH] [--case NAME ...] --out DIR
+    .venv/bin/python -m harness validate [--fmu PATH] [--case NAME ...] --out DIR [--junit-xml FILE]
 
-Exit status 0 when every judged metric passed, 1 when one failed, 2 on bad input.
+Exit status 0 when every judged metric passed, 1 when one failed (or a run stopped early), 2 on bad input.
 """
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
-from harness.commands.common import add_case_arguments, modes_of
+from harness.commands.common import EXIT_CODES, add_case_arguments, modes_of, output_dir, output_file
+
+DESCRIPTION = """\
+Co-simulates the FMU against every reference case (default: all under the reference folder) in open loop
+(the reference's inputs replayed) and closed loop (the reference's driver drives the FMU), compares each
+run with the reference trace and judges the errors by the case's thresholds.json. Writes DIR/metrics.csv
+(one row per case x mode x signal; `passed` empty for informational metrics without a threshold) and
+DIR/report.html; with --junit-xml also a JUnit XML file (one test case per case x mode x judged signal,
+classname <case>.<mode>, name <signal>; a failure gives the measured value and the threshold; a run that
+stopped early fails; informational metrics are not listed)."""
+
+
+def add_junit_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--junit-xml", default=None, metavar="FILE",
+                   help="also write the verdicts as JUnit XML for CI (default: not written)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("validate", help="co-simulate the FMU against the reference cases; metrics.csv + report.html")
+    p = sub.add_parser("validate", help="co-simulate the FMU against the reference cases; metrics.csv + report.html",
+                       description=DESCRIPTION, epilog=EXIT_CODES)
     add_case_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="output folder for metrics.csv and report.html")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder for metrics.csv and report.html")
+    add_junit_argument(p)
     p.add_argument("--explore", nargs="+", default=None, metavar="DIR",
                    help="also report these `explore chicane|track --out DIR` results (optional section)")
     p.set_defaults(func=run)
 
 
+def announce_validation(args: argparse.Namespace) -> None:
+    """Says what the co-simulation will do and about how long (a short calibration run per mode)."""
+    from harness.crosscheck import default_reference_dir, load_cases
+    from harness.estimates import cosimulation_cost, cosimulation_plan
+    from harness.fmi import LoadedFmu
+    root = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
+    cases = load_cases(args.cases, root)
+    if not cases:
+        return   # run_validation says so
+    fmu = LoadedFmu.load(args.fmu)
+    try:
+        cost = cosimulation_cost(fmu, cases[0], modes_of(args), args.step, args.car)
+    finally:
+        fmu.cleanup()
+    print(cosimulation_plan(cases, modes_of(args), args.step, cost) + "; then the comparison, the figures and "
+          "the report", flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
-    from harness.exploration_report import report_section
-    from harness.validation import print_summary, run_validation, validation_report, write_outputs
-    for d in args.explore or []:   # checked before the (long) validation run
+    out = output_dir(args.out)                 # every output place checked before the long run
+    junit = output_file(args.junit_xml, "--junit-xml") if args.junit_xml else None
+    for d in args.explore or []:
         if not (Path(d) / "summary.json").is_file():
             raise FileNotFoundError(f"{d}: no summary.json (write it with `python -m harness explore ... --out {d}`)")
+    from harness.exploration_report import report_section
+    from harness.validation import print_summary, run_validation, validation_report, write_outputs
+    announce_validation(args)
     result = run_validation(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir,
                             progress=not args.no_progress)
+    started = time.perf_counter()
+    print(f"co-simulation done ({result.elapsed:.1f} s); making the figures and the report", flush=True)
     report = validation_report(result)
     report.extend([report_section(d) for d in args.explore or []])
-    csv_path, html_path = write_outputs(result, args.out, report)
+    csv_path, html_path = write_outputs(result, out, report)
     print_summary(result)
-    print(f"wrote {csv_path} and {html_path} ({result.elapsed:.1f} s)")
+    print(f"wrote {csv_path} and {html_path} (report {time.perf_counter() - started:.1f} s)")
+    if junit is not None:
+        from harness.junit import write_junit_xml
+        print(f"wrote {write_junit_xml(result.comparisons, junit, result.elapsed)}")
     return 0 if result.all_passed else 1
