@@ -32,16 +32,22 @@ def cosimulation_cost(fmu, case, modes: Sequence[str], step: float, car: str | N
     from harness.validation import car_for
     preset = car_for(case, car)
     grid = case_grid(case, step)[: steps + 1]
+    from harness.fmi import FmuError
     cost: dict[str, float] = {}
     with CoSimulator(fmu, instance_name="calibration") as sim:
         for mode in modes:
             started = time.perf_counter()
-            if mode == "open_loop":
-                trace = sim.open_loop(grid, resample_inputs(case.inputs, grid), case.initial_state(), preset.parameters)
-            else:
-                trace = sim.closed_loop(grid, case.initial_state(), controller_for_case(case, preset, step),
-                                        preset.parameters)
-            cost[mode] = (time.perf_counter() - started) / max(1, len(trace.time) - 1)
+            try:
+                if mode == "open_loop":
+                    trace = sim.open_loop(grid, resample_inputs(case.inputs, grid), case.initial_state(),
+                                          preset.parameters)
+                else:
+                    trace = sim.closed_loop(grid, case.initial_state(), controller_for_case(case, preset, step),
+                                            preset.parameters)
+            except (FmuError, ValueError):
+                continue   # no estimate for this mode; the validation itself reports the problem
+            if len(trace.time) > 1:
+                cost[mode] = (time.perf_counter() - started) / (len(trace.time) - 1)
     return cost
 
 
@@ -50,10 +56,12 @@ def cosimulation_plan(cases, modes: Sequence[str], step: float, cost: dict[str, 
     from harness.cosim import case_grid
     per_mode = {m: sum(len(case_grid(c, step)) - 1 for c in cases) for m in modes}
     total = sum(per_mode.values())
+    head = f"co-simulating {len(cases)} case(s) x {len(modes)} mode(s): {total:,} communication steps of {step:g} s"
+    if any(m not in cost for m in modes):
+        return head + " (no time estimate: the calibration run did not go through)"
     seconds = sum(per_mode[m] * cost[m] for m in modes)
     rates = ", ".join(f"{m.replace('_', ' ')} {cost[m] * 1e6:.0f} us" for m in modes)
-    return (f"co-simulating {len(cases)} case(s) x {len(modes)} mode(s): {total:,} communication steps of {step:g} s, "
-            f"{describe_seconds(seconds)} of co-simulation on one core (measured per step: {rates})")
+    return f"{head}, {describe_seconds(seconds)} of co-simulation on one core (measured per step: {rates})"
 
 
 class Timings:

@@ -78,8 +78,11 @@ def modes_of(args: argparse.Namespace) -> tuple[str, ...]:
 
 def _folder_problem(out: Path) -> str | None:
     """Why files cannot be written into the folder `out` (created if missing), or None."""
-    if out.exists() and not out.is_dir():
-        return f"{out} is a file, not a folder"
+    for place in (out, *out.parents):   # the nearest existing folder on the way must be a folder
+        if place.exists():
+            if not place.is_dir():
+                return f"{place} is a file, not a folder"
+            break
     try:
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):

@@ -41,16 +41,26 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def announce_validation(args: argparse.Namespace) -> None:
-    """Says what the co-simulation will do and about how long (a short calibration run per mode)."""
-    from harness.crosscheck import default_reference_dir, load_cases
+    """Checks the inputs of the validation before it starts (the cases, the FMU, each case's car against
+    the FMU's parameters), then says what the co-simulation will do and about how long it takes (from a
+    short calibration run per mode)."""
+    from harness.crosscheck import check_fmu_variables, default_reference_dir, load_cases
     from harness.estimates import cosimulation_cost, cosimulation_plan
-    from harness.fmi import LoadedFmu
+    from harness.fmi import FmuError, LoadedFmu, ParameterSet
+    from harness.validation import car_for
     root = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
     cases = load_cases(args.cases, root)
     if not cases:
         return   # run_validation says so
     fmu = LoadedFmu.load(args.fmu)
     try:
+        for case in cases:
+            check_fmu_variables(fmu, case)
+            car = car_for(case, args.car)
+            try:
+                ParameterSet.from_mapping(fmu, dict(car.parameters))
+            except FmuError as exc:   # a name or a value the FMU does not take: bad input, not a failed run
+                raise ValueError(f"case {case.name}: car {car.name}: {exc}") from None
         cost = cosimulation_cost(fmu, cases[0], modes_of(args), args.step, args.car)
     finally:
         fmu.cleanup()
