@@ -7,8 +7,9 @@ import time as _time
 
 from harness.commands.common import FMU_HELP, finite_float, output_file, positive_float, positive_int
 
-INPUTS = ("delta", "kappa_front", "kappa_rear")                                     # harness.fmi.INPUT_NAMES
-DEFAULT_OUTPUTS = ("x", "y", "psi", "v_x", "v_y", "psi_dot", "load_front", "load_rear")  # states + axle loads
+INPUTS = ("delta", "kappa_front", "kappa_rear")             # harness.fmi.INPUT_NAMES
+STATES = ("x", "y", "psi", "v_x", "v_y", "psi_dot")         # harness.fmi.STATE_NAMES
+DEFAULT_OUTPUTS = STATES + ("load_front", "load_rear")
 MAX_STEPS = 2_000_000   # about 0.25 GB of samples at the default outputs; beyond that refuse rather than swap
 
 DESCRIPTION = """\
@@ -128,9 +129,9 @@ def run(args: argparse.Namespace) -> int:
         units = {n: fmu.unit(n) for n in outputs + list(INPUTS)}
         grid = communication_grid(0.0, args.stop, args.step)
         u = _input_table(args, fmu, grid)
-        recorded = [n for n in outputs if n not in INPUTS]
+        recorded = list(dict.fromkeys(list(STATES) + [n for n in outputs if n not in INPUTS]))  # the master needs the states
         started = _time.perf_counter()
-        with CoSimulator(fmu, outputs=tuple(recorded) or ("v_x",), instance_name="simulate") as sim:
+        with CoSimulator(fmu, outputs=tuple(recorded), instance_name="simulate") as sim:
             trace = sim.open_loop(grid, u, [0.0, 0.0, 0.0, args.speed, 0.0, 0.0], parameters, interpolate=True)
         wall = _time.perf_counter() - started
         path = fmu.path
