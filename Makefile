@@ -27,6 +27,8 @@ all: fmu kernels
 venv: $(STAMP)
 # the test and study extras (Dask sweeps, the commonroad reference generator, ruff); `make bench` adds CasADi
 $(STAMP): pyproject.toml
+	@echo "== creating $(VENV)/ and installing the harness's Python packages into it (first run only; pip names each"
+	@echo "   package as it goes; 2 min 12 s with the FMU build on the shared 2-core machine, measured once)"
 	$(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --disable-pip-version-check --progress-bar off -e '.[test,dask,reference]'
 	touch $@
@@ -134,7 +136,7 @@ $(BENCH_C): benchmarks/bench_derivative.c fmu_src/ltcar_model.c $(MODEL_HDR) $(G
 	  benchmarks/bench_derivative.c fmu_src/ltcar_model.c -o $@ -ldl -lm
 
 bench: $(FMU) $(KERNELS) $(BENCH_C)
-	$(VPY) -m pip install --quiet --disable-pip-version-check -e '.[bench]'
+	$(VPY) -m pip install --disable-pip-version-check --progress-bar off -e '.[bench]'
 	$(VPY) benchmarks/bench_fmu.py --c-bench $(BENCH_C)
 
 # regenerate every reference trace (commonroad MB + driver) and refit the matching LT-CAR car
