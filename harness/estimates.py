@@ -1,7 +1,8 @@
 """How long a long step will take, said before it starts, from measurements rather than constants.
 
 - The co-simulation of the validation: the number of communication steps of every case x mode (the work
-  size) times the cost of one step measured on a short calibration run of the first case in each mode.
+  size) times the cost of one step, plus the cost of starting each run, both measured on two short
+  calibration runs of the first case in each mode.
 - Any other step (the manifold, the PRONTO studies, the report): the wall time the same step took in the
   previous run into the same output folder (`timings.json` there), when there was one; otherwise only
   the work size is said.
@@ -25,33 +26,44 @@ def describe_seconds(seconds: float) -> str:
 
 
 def cosimulation_cost(fmu, case, modes: Sequence[str], step: float, car: str | None = None,
-                      steps: int = 300) -> dict[str, float]:
-    """Seconds per communication step in each mode, measured on the first `steps` steps of `case`
-    (fmu: a LoadedFmu or a path)."""
+                      steps: tuple[int, int] = (100, 500)) -> dict[str, tuple[float, float]]:
+    """(seconds per run, seconds per communication step) in each mode, measured on two short runs of
+    `case` (its first steps[0] and steps[1] steps): the difference gives the cost of a step, the rest the
+    cost of starting a run (reset, initialisation, the driver's set-up). fmu: a LoadedFmu or a path."""
     from harness.cosim import CoSimulator, case_grid, controller_for_case, resample_inputs
+    from harness.fmi import FmuError
     from harness.validation import car_for
     preset = car_for(case, car)
-    grid = case_grid(case, step)[: steps + 1]
-    from harness.fmi import FmuError
-    cost: dict[str, float] = {}
+    full = case_grid(case, step)
+    cost: dict[str, tuple[float, float]] = {}
+    def once(sim, mode: str, n: int) -> float | None:
+        grid = full[: n + 1]
+        started = time.perf_counter()
+        try:
+            if mode == "open_loop":
+                trace = sim.open_loop(grid, resample_inputs(case.inputs, grid), case.initial_state(), preset.parameters)
+            else:
+                trace = sim.closed_loop(grid, case.initial_state(), controller_for_case(case, preset, step),
+                                        preset.parameters)
+        except (FmuError, ValueError):
+            return None   # no estimate for this mode; the validation itself reports the problem
+        return None if trace.failure or len(trace.time) != len(grid) else time.perf_counter() - started
+
+    n1, n2 = min(steps[0], len(full) - 1), min(steps[1], len(full) - 1)
     with CoSimulator(fmu, instance_name="calibration") as sim:
         for mode in modes:
-            started = time.perf_counter()
-            try:
-                if mode == "open_loop":
-                    trace = sim.open_loop(grid, resample_inputs(case.inputs, grid), case.initial_state(),
-                                          preset.parameters)
-                else:
-                    trace = sim.closed_loop(grid, case.initial_state(), controller_for_case(case, preset, step),
-                                            preset.parameters)
-            except (FmuError, ValueError):
-                continue   # no estimate for this mode; the validation itself reports the problem
-            if len(trace.time) > 1:
-                cost[mode] = (time.perf_counter() - started) / (len(trace.time) - 1)
+            if n2 <= n1 or once(sim, mode, 10) is None:   # the first run pays for lazy imports: not counted
+                continue
+            t1 = [once(sim, mode, n1) for _ in range(2)]
+            t2 = [once(sim, mode, n2) for _ in range(2)]
+            if None in t1 or None in t2:
+                continue
+            per_step = max(0.0, (min(t2) - min(t1)) / (n2 - n1))   # best of two: the machine may be shared
+            cost[mode] = (max(0.0, min(t1) - n1 * per_step), per_step)
     return cost
 
 
-def cosimulation_plan(cases, modes: Sequence[str], step: float, cost: dict[str, float]) -> str:
+def cosimulation_plan(cases, modes: Sequence[str], step: float, cost: dict[str, tuple[float, float]]) -> str:
     """One line: what the co-simulation will do and about how long it takes on one core."""
     from harness.cosim import case_grid
     per_mode = {m: sum(len(case_grid(c, step)) - 1 for c in cases) for m in modes}
@@ -59,9 +71,10 @@ def cosimulation_plan(cases, modes: Sequence[str], step: float, cost: dict[str, 
     head = f"co-simulating {len(cases)} case(s) x {len(modes)} mode(s): {total:,} communication steps of {step:g} s"
     if any(m not in cost for m in modes):
         return head + " (no time estimate: the calibration run did not go through)"
-    seconds = sum(per_mode[m] * cost[m] for m in modes)
-    rates = ", ".join(f"{m.replace('_', ' ')} {cost[m] * 1e6:.0f} us" for m in modes)
-    return f"{head}, {describe_seconds(seconds)} of co-simulation on one core (measured per step: {rates})"
+    seconds = sum(len(cases) * cost[m][0] + per_mode[m] * cost[m][1] for m in modes)
+    rates = ", ".join(f"{m.replace('_', ' ')} {cost[m][1] * 1e6:.3g} us" for m in modes)
+    return (f"{head}, {describe_seconds(seconds)} of co-simulation on one core (per step, measured on two short "
+            f"runs: {rates})")
 
 
 class Timings:

@@ -90,11 +90,31 @@ def human_summary(summary: dict) -> list[str]:
                 text += f", max path error {fig['max_path_error_m']:.3g} m, min speed {fig['min_speed_m_s']:.3g} m/s"
             lines.append(text)
     err = summary.get("errors_vs_100")
+    labels = {"max_path_error_m": ("path", "m"), "max_v_x_error_m_s": ("v_x", "m/s"),
+              "max_v_y_error_m_s": ("v_y", "m/s"), "max_psi_dot_error_rad_s": ("psi_dot", "rad/s")}
     if isinstance(err, dict):
-        shown = ", ".join(f"{k} {v:.3g}" for k, v in err.items() if isinstance(v, (int, float)))
+        shown = ", ".join(f"{label} {err[key]:.3g} {unit}" for key, (label, unit) in labels.items()
+                          if isinstance(err.get(key), (int, float)))
         if shown:
-            lines.append(f"  errors against chicane_100: {shown}")
+            lines.append(f"  largest errors of the 100 % optimum against its reference: {shown}")
     return lines
+
+
+def _plan(args: argparse.Namespace, out) -> str:
+    """What the study will do, and its wall time in the previous run into the same folder if there was one."""
+    if args.study == "chicane":
+        what = (f"chicane study: PRONTO on the chicane references at {args.percents.replace(',', ', ')} % of the "
+                f"lateral limit, one problem after the other (continuation)")
+    else:
+        what = (f"circuit study: PRONTO at the speeds {args.speeds} (first:last:step, m/s) on the {args.track} "
+                f"circuit, models {args.variants}")
+    what += f"; at most {args.max_iter} iterations per problem, counted below (their number is not known in advance)"
+    try:
+        before = float(json.loads((out / "summary.json").read_text())["wall_seconds"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return what
+    from harness.estimates import describe_seconds
+    return f"{what}; {describe_seconds(before)} (the previous run into {out})"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -105,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     options = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)
     out = output_dir(args.out)
     counter = IterationCounter()
+    print(_plan(args, out), flush=True)
     t0 = time.perf_counter()
     try:
         if args.study == "chicane":

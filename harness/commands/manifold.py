@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from harness.commands.common import FMU_HELP
+from harness.commands.common import FMU_HELP, output_dir
 
 # harness.manifold.SPECIAL_SWEEP_KEYS (tests/test_cli_help.py checks they agree)
 SPECIAL_SWEEP_KEYS = {"cg_b": "rear contact to centre of mass distance b at a fixed wheelbase a + b",
@@ -49,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    out = output_dir(args.out)   # checked before the long run
     from harness.manifold import make_executor, parse_sweep
     from harness.manifold_study import ManifoldStudy, run_manifold_study, write_manifold_outputs
     if args.workers is not None and args.workers < 1:
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         results = run_manifold_study(study, executor, progress=not args.quiet)
     finally:
         executor.close()
-    written = write_manifold_outputs(results, args.out, plots=not args.no_plots)
+    written = write_manifold_outputs(results, out, plots=not args.no_plots)
     if not args.quiet:
         print("\n".join(results.summary))
         print("\nwrote " + ", ".join(str(p) for p in written))
