@@ -73,6 +73,7 @@ def main(src: str, out: str) -> None:
     lines = [
         "/* Generated from modelDescription.xml by fmu_src/gen_model_variables.py. Do not edit. */",
         "#ifndef LTCAR_MODEL_VARIABLES_H", "#define LTCAR_MODEL_VARIABLES_H", "",
+        "#include <math.h> /* INFINITY */", "",
         f'#define MODEL_GUID "{guid}"',
         f'#define MODEL_IDENTIFIER_STRING "{identifiers.pop()}"', "",
         "typedef enum {",
@@ -97,9 +98,11 @@ def main(src: str, out: str) -> None:
             c_double(v["start"], "0.0"), c_double(v["min"], "-INFINITY"), c_double(v["max"], "INFINITY")))
     lines += ["};", "",
               "static const ValueReference STATE_VRS[N_STATES] = {" + ", ".join(c_name(v["name"]) for v in states) + "};",
-              "static const ValueReference DERIVATIVE_VRS[N_STATES] = {" + ", ".join(c_name(v["name"]) for v in derivatives) + "};",
+              "static const ValueReference DERIVATIVE_VRS[N_STATES] = {"
+              + ", ".join(c_name(v["name"]) for v in derivatives) + "};",
               "", "typedef enum { " + ", ".join(f"LOG_{c}" for c in categories) + ", N_LOG_CATEGORIES } LogCategory;",
-              "static const char *const LOG_CATEGORY_NAMES[N_LOG_CATEGORIES] = {" + ", ".join(f'"{c}"' for c in categories) + "};",
+              "static const char *const LOG_CATEGORY_NAMES[N_LOG_CATEGORIES] = {"
+              + ", ".join(f'"{c}"' for c in categories) + "};",
               "", "#endif", ""]
     with open(out, "w", encoding="utf-8") as fh:
         fh.write("\n".join(lines))
