@@ -27,7 +27,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 BASELINE_REV = "ccd095e"   # main before the CLI's lazy imports (issue 12)
-COMMANDS = ("", "simulate", "manifold", "validate", "record", "demo", "explore", "reference", "fit-tires")
+COMMANDS = ("", "simulate", "manifold", "validate", "record", "demo", "explore", "reference", "fit-tires", "import")
 GOAL_S = 0.5
 
 
@@ -39,11 +39,14 @@ def unpack(rev: str, into: Path) -> None:
         tar.extractall(into, filter="data")
 
 
-def wall(argv: list[str], cwd: Path, pythonpath: Path) -> float:
+def wall(argv: list[str], cwd: Path, pythonpath: Path, missing_ok: bool = False) -> float | None:
+    """Wall time of one run; None when missing_ok and the command does not exist in that code."""
     env = {**os.environ, "PYTHONPATH": str(pythonpath)}
     started = time.perf_counter()
     p = subprocess.run(argv, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     elapsed = time.perf_counter() - started
+    if missing_ok and p.returncode == 2 and b"invalid choice" in p.stderr:
+        return None
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(argv)} (PYTHONPATH {pythonpath}) failed: {p.stderr.decode()[-400:]}")
     return elapsed
@@ -76,11 +79,15 @@ def main(argv=None) -> int:
             cmd = py + ["-m", "harness"] + ([command] if command else []) + ["--help"]
             before, now = [], []
             for _ in range(args.repetitions):
-                before.append(wall(cmd, cwd, old))
+                before.append(wall(cmd, cwd, old, missing_ok=True))
                 now.append(wall(cmd, cwd, REPO))
-            b, n = statistics.median(before), statistics.median(now)
+            n = statistics.median(now)
             worst = max(worst, n)
             label = f"harness {command} --help".replace("  ", " ")
+            if None in before:   # a command the baseline does not have
+                print(f"{label:28s} {'-':>9s} {n:8.3f}s {'-':>7s} (not in the baseline)")
+                continue
+            b = statistics.median(before)
             print(f"{label:28s} {b:8.3f}s {n:8.3f}s {b / n:6.1f}x")
     print(f"slowest --help now {worst:.3f} s: goal (< {GOAL_S} s) {'met' if worst < GOAL_S else 'NOT met'}")
     return 0

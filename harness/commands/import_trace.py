@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from harness import trace_import
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("import", help="import a trace (CSV) through a mapping file into a reference case folder",
@@ -21,6 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from harness import trace_import
     result = trace_import.import_trace(args.trace, args.mapping, args.out, force=args.force,
                                        thresholds=args.thresholds)
     print(f"wrote {result.directory} ({result.samples} samples, {result.start_time:g} .. {result.stop_time:g} s)")
