@@ -40,14 +40,14 @@ from typing import Callable
 
 import numpy as np
 
-from harness.manoeuvres import Manoeuvre, RoadPath, SpeedProfile, drive_limit
+from harness.manoeuvres import Manoeuvre, RoadPath, SpeedProfile
 
 
 @dataclass(frozen=True)
 class DriverGains:
     """Gains and limits of the driver (SI units; angles are road-wheel angles in rad)."""
 
-    wheelbase: float = 2.5789            # m: a + b of the car driven (commonroad vehicle 2)
+    wheelbase: float = 2.5789            # m: a + b of the car driven (default commonroad vehicle 2; gains_for: the car's)
     preview_time: float = 0.9            # s: preview distance per unit speed (sets the tracking bandwidth)
     preview_min: float = 4.0             # m: shortest preview distance
     feedforward_time: float = 0.3        # s: the path curvature is read this far ahead (steering/yaw lag)
@@ -165,14 +165,24 @@ class Driver:
         return float(np.clip(1.0 - g.abs_gain * (brake_slip - g.abs_slip), 0.0, 1.0))
 
 
+def car_gains(manoeuvre: Manoeuvre) -> dict:
+    """The gains the car driven sets: the wheelbase of the steering feedforward, the steering-rate limit
+    (the car's actuator clamp) and the largest braking asked (the driver's 6 m/s^2, or less if the car's
+    brake clamp is lower)."""
+    car = manoeuvre.car
+    return {"wheelbase": car.wheelbase, "max_steer_rate": car.max_steer_rate,
+            "max_brake": min(DriverGains.max_brake, car.brake_a_max)}
+
+
 def gains_for(manoeuvre: Manoeuvre, **changes) -> DriverGains:
-    """The driver gains a manoeuvre is driven with (its `driver` overrides on the defaults)."""
-    return DriverGains(**{**manoeuvre.driver, **changes})
+    """The driver gains a manoeuvre is driven with: the car's (car_gains), then the manoeuvre's `driver`
+    overrides, then `changes`."""
+    return DriverGains(**{**car_gains(manoeuvre), **manoeuvre.driver, **changes})
 
 
 def driver_for(manoeuvre: Manoeuvre, **changes) -> Driver:
     """The driver of the reference traces for this manoeuvre: its gains, path, speed profile and the
-    powertrain's traction limit. Use it (or the same gains) to put another plant in the loop."""
-    d = Driver(manoeuvre.path, manoeuvre.speed, gains_for(manoeuvre, **changes), drive_limit=drive_limit)
+    powertrain's traction limit (the manoeuvre's car). Use it (or the same gains) to put another plant in the loop."""
+    d = Driver(manoeuvre.path, manoeuvre.speed, gains_for(manoeuvre, **changes), drive_limit=manoeuvre.car.drive_limit)
     d.reset(manoeuvre.s_start)
     return d

@@ -346,6 +346,7 @@ class Manoeuvre:
     notes: str = ""
     parameters: dict = field(default_factory=dict)
     driver: dict = field(default_factory=dict)  # DriverGains fields that differ from the defaults
+    car: "ManoeuvreCar" = field(default_factory=lambda: DEFAULT_CAR)  # the car it is laid out for and driven by
 
     def initial_pose(self) -> tuple[float, float, float, float]:
         """(x, y, psi, v) of the rear contact point at the start."""
@@ -353,17 +354,74 @@ class Manoeuvre:
         return float(x), float(y), float(self.path.heading_at(self.s_start)), float(self.speed.speed_at(self.s_start))
 
 
-# vehicle data used by the manoeuvre definitions (commonroad vehicle 2, BMW 320i: width 1.61 m,
-# MB powertrain limit a <= a_max v_switch / v above v_switch)
-VEHICLE_WIDTH = 1.61
-DRIVE_A_MAX = 11.5
-DRIVE_V_SWITCH = 7.319
+# ------------------------------------------------------------------------------- the car driven
 
 
-def drive_limit(v: float, margin: float = 1.0) -> float:
-    """Traction limit of the reference car's powertrain (commonroad's acceleration constraint); the speed
-    profiles use margin 0.8 so that the speed controller keeps authority."""
-    return margin * (DRIVE_A_MAX * DRIVE_V_SWITCH / v if v > DRIVE_V_SWITCH else DRIVE_A_MAX)
+@dataclass(frozen=True)
+class ManoeuvreCar:
+    """What a manoeuvre and its driver take from the reference car (harness/reference/vehicles.py builds it
+    from a commonroad parameter set; the defaults are commonroad vehicle 2, the BMW 320i).
+
+    name            the matching LT-CAR preset's name; cases of cars other than DEFAULT_CAR carry it as suffix
+    width           body width w [m]: the ISO 3888-1 cone widths (1.1 w + 0.25, ...)
+    wheelbase       a + b [m] rounded to 0.1 mm: the driver's kinematic steering feedforward
+    drive_a_max, drive_v_switch   the MB powertrain limit a <= a_max (v <= v_switch), a_max v_switch / v above
+    brake_a_max     the MB model's braking clamp a >= -a_max [m/s^2]
+    v_max           the MB model's top speed [m/s] (no acceleration at or above it)
+    max_steer_rate  the steering-rate clamp [rad/s]
+    driven_axle     "front" or "rear" (commonroad T_se = 1 or 0)
+    """
+
+    name: str = "bmw320i"
+    width: float = 1.61
+    wheelbase: float = 2.5789
+    drive_a_max: float = 11.5
+    drive_v_switch: float = 7.319
+    brake_a_max: float = 11.5
+    v_max: float = 50.8
+    max_steer_rate: float = 0.4
+    driven_axle: str = "rear"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not _CAR_RE.match(self.name):
+            raise ValueError(f"car name {self.name!r}: lower-case letters, digits and '_' only, starting with a letter")
+        for key in ("width", "wheelbase", "drive_a_max", "drive_v_switch", "brake_a_max", "v_max", "max_steer_rate"):
+            v = getattr(self, key)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"car {self.name}: {key} must be a positive number, got {v!r}")
+        if self.driven_axle not in ("front", "rear"):
+            raise ValueError(f"car {self.name}: driven_axle must be 'front' or 'rear', got {self.driven_axle!r}")
+
+    def drive_limit(self, v: float, margin: float = 1.0) -> float:
+        """Traction limit of the car's powertrain (commonroad's acceleration constraint) at speed v; the speed
+        profiles use margin 0.8 so that the speed controller keeps authority."""
+        return margin * (self.drive_a_max * self.drive_v_switch / v if v > self.drive_v_switch else self.drive_a_max)
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "car") -> "ManoeuvreCar":
+        """From `as_dict()` output (a case's provenance.json "car"); missing or unknown fields are errors."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: must be an object with the fields {', '.join(cls.__dataclass_fields__)}")
+        missing = [k for k in cls.__dataclass_fields__ if k not in data]
+        if missing:
+            raise ValueError(f"{source}: missing field(s) {', '.join(missing)}")
+        return cls(**{k: data[k] for k in cls.__dataclass_fields__})
+
+
+_CAR_RE = re.compile(r"^[a-z][a-z0-9_]{0,39}$")
+DEFAULT_CAR = ManoeuvreCar()   # commonroad vehicle 2, BMW 320i: its cases keep the bare names (dlc_080, ...)
+# the BMW's values under their former names
+VEHICLE_WIDTH = DEFAULT_CAR.width
+DRIVE_A_MAX = DEFAULT_CAR.drive_a_max
+DRIVE_V_SWITCH = DEFAULT_CAR.drive_v_switch
+
+
+def drive_limit(v: float, margin: float = 1.0, car: ManoeuvreCar = DEFAULT_CAR) -> float:
+    """Traction limit of a reference car's powertrain (default: the BMW's); see ManoeuvreCar.drive_limit."""
+    return car.drive_limit(v, margin)
 
 
 # -- 1. chicane (Section IV-C)
@@ -387,25 +445,30 @@ def chicane_path() -> RoadPath:
         "left bend (mirror image); 200 m straight. Total heading change of each bend: 51 deg."))
 
 
-def chicane(percent: int, a_max_100: float = CHICANE_A_MAX, brake_max: float = CHICANE_BRAKE_MAX) -> Manoeuvre:
+def chicane(percent: int, a_max_100: float = CHICANE_A_MAX, brake_max: float = CHICANE_BRAKE_MAX,
+            car: ManoeuvreCar = DEFAULT_CAR) -> Manoeuvre:
+    """The chicane at `percent` of a_max_100, its profile under the car's own drive and brake limits."""
     if percent not in CHICANE_FRACTIONS:
         raise ValueError(f"chicane fraction must be one of {CHICANE_FRACTIONS}, got {percent}")
     path = chicane_path()
     a = a_max_100 * percent / 100.0
-    prof = max_speed_profile(path, a, CHICANE_V_ENTRY, a_brake_max=brake_max,
-                             drive_limit=lambda v: drive_limit(v, 0.8), v_max=CHICANE_V_ENTRY)
+    brake_max = min(brake_max, car.brake_a_max)
+    v_top = min(CHICANE_V_ENTRY, car.v_max)
+    prof = max_speed_profile(path, a, v_top, a_brake_max=brake_max,
+                             drive_limit=lambda v: car.drive_limit(v, 0.8), v_max=v_top)
     return Manoeuvre(
-        name=f"chicane_{percent:03d}", title=f"Chicane at maximum speed, {percent} % of a_max",
+        name=case_name(f"chicane_{percent:03d}", car), title=f"Chicane at maximum speed, {percent} % of a_max",
         path=path, speed=prof, s_start=20.0, s_stop=float(path.s[np.nonzero(path.kappa)[0][-1]]) + 80.0,
         sample_rate=50.0,
         notes=(f"Fastest under a combined acceleration limit a_max = {a:.3g} m/s^2 "
                f"({percent} % of {a_max_100} m/s^2), entry {CHICANE_V_ENTRY*3.6:.0f} km/h, braking limited to "
-               f"{min(brake_max, a):.3g} m/s^2, traction to 0.8 x the MB powertrain limit (11.5 x 7.319 / v m/s^2). "
+               f"{min(brake_max, a):.3g} m/s^2, traction to 0.8 x the MB powertrain limit "
+               f"({car.drive_a_max:g} x {car.drive_v_switch:g} / v m/s^2). "
                f"100 % = {CHICANE_A_MAX} m/s^2 is the highest of 6, 7 and 8 m/s^2 the MB car drives sanely: "
                f"at 7 it leaves the path "
                f"by about 1 m, at 8 it lifts a wheel (reference_data/README.md, quirks.json)."),
-        parameters={"a_max": a, "percent": percent, "v_entry": CHICANE_V_ENTRY, "a_brake_max": min(brake_max, a)},
-        driver={"preview_time": 0.7, "feedforward_time": 0.2, "k_yaw": 0.3})
+        parameters={"a_max": a, "percent": percent, "v_entry": v_top, "a_brake_max": min(brake_max, a)},
+        driver={"preview_time": 0.7, "feedforward_time": 0.2, "k_yaw": 0.3}, car=car)
 
 
 # -- 2. ISO 3888-1 double lane change
@@ -478,16 +541,18 @@ def dlc_path(width: float = VEHICLE_WIDTH, lead_in: float = 60.0, run_out: float
         f"{run_out} m run-out. Station 0 is {lead_in} m before section 1."))
 
 
-def double_lane_change(speed_kmh: float = 80.0) -> Manoeuvre:
-    path = dlc_path()
+def double_lane_change(speed_kmh: float = 80.0, car: ManoeuvreCar = DEFAULT_CAR) -> Manoeuvre:
+    """ISO 3888-1 at constant speed, its cones laid out for the car's width."""
+    path = dlc_path(car.width)
     v = speed_kmh * KMH
     return Manoeuvre(
-        name=f"dlc_{int(round(speed_kmh)):03d}", title=f"ISO 3888-1 double lane change at {speed_kmh:g} km/h",
+        name=case_name(f"dlc_{int(round(speed_kmh)):03d}", car), title=f"ISO 3888-1 double lane change at {speed_kmh:g} km/h",
         path=path, speed=constant_speed(path, v), s_start=5.0, s_stop=path.length - 10.0, sample_rate=100.0,
         notes=(f"Constant target speed {speed_kmh:g} km/h held by the speed controller. At 80 km/h the driven centre "
                f"line asks up to 8.8 m/s^2 and the steering rate saturates at commonroad's 0.4 rad/s: the trace "
                f"is at the edge of what the MB car does without lifting a wheel (reference_data/README.md)."),
-        parameters={"speed": v}, driver={"preview_time": 0.9, "feedforward_time": 0.3, "k_yaw": 0.0})
+        parameters={"speed": v, "width": car.width}, driver={"preview_time": 0.9, "feedforward_time": 0.3, "k_yaw": 0.0},
+        car=car)
 
 
 # -- 3. steady-state circular test (ISO 4138, constant radius)
@@ -504,17 +569,17 @@ def circle_path(radius: float = CIRCLE_RADIUS, laps: float = 6.0) -> RoadPath:
                               description=f"30 m straight, 30 m clothoid, then a right-hand circle of radius {radius} m")
 
 
-def steady_state_circle() -> Manoeuvre:
+def steady_state_circle(car: ManoeuvreCar = DEFAULT_CAR) -> Manoeuvre:
     path = circle_path()
     prof = ramp_speed(path, CIRCLE_V0, CIRCLE_ACCEL, CIRCLE_V_END)
     # drive until the speed ramp has reached its end
     s_stop = (CIRCLE_V_END**2 - CIRCLE_V0**2) / (2 * CIRCLE_ACCEL)
     return Manoeuvre(
-        name=f"circle_r{int(CIRCLE_RADIUS)}", title=f"Steady-state circular test, R = {CIRCLE_RADIUS:g} m (ISO 4138 style)",
+        name=case_name(f"circle_r{int(CIRCLE_RADIUS)}", car), title=f"Steady-state circular test, R = {CIRCLE_RADIUS:g} m (ISO 4138 style)",
         path=path, speed=prof, s_start=0.0, s_stop=min(s_stop, path.length - 1.0), sample_rate=20.0,
         notes=(f"Constant radius {CIRCLE_RADIUS:g} m, right-hand; speed rising slowly from {CIRCLE_V0:g} m/s at "
                f"{CIRCLE_ACCEL:g} m/s^2 (quasi steady state) up to {CIRCLE_V_END:g} m/s."),
-        parameters={"radius": CIRCLE_RADIUS, "v0": CIRCLE_V0, "accel": CIRCLE_ACCEL, "v_end": CIRCLE_V_END})
+        parameters={"radius": CIRCLE_RADIUS, "v0": CIRCLE_V0, "accel": CIRCLE_ACCEL, "v_end": CIRCLE_V_END}, car=car)
 
 
 # -- 4. closed handling track (Section IV-D; Nardo-handling-like)
@@ -585,41 +650,69 @@ def handling_track_path() -> RoadPath:
     return RoadPath(path.s, path.x, path.y, path.psi, path.kappa, True, desc)
 
 
-def handling_track(speed: float = TRACK_SPEED) -> Manoeuvre:
+def handling_track(speed: float = TRACK_SPEED, car: ManoeuvreCar = DEFAULT_CAR) -> Manoeuvre:
     path = handling_track_path()
     return Manoeuvre(
-        name="handling_track", title=f"Closed handling track at constant speed {speed:g} m/s",
+        name=case_name("handling_track", car), title=f"Closed handling track at constant speed {speed:g} m/s",
         path=path, speed=constant_speed(path, speed), s_start=0.0, s_stop=path.length, sample_rate=20.0,
         notes=(f"One lap at constant {speed:g} m/s (the paper drives its Nardo lap at {TRACK_PAPER_SPEED:g} m/s, "
                f"beyond the tire limit in the last corner; at {TRACK_PAPER_SPEED:g} m/s the MB car lifts a wheel in the "
                f"R 70 m corner 3, so the reference stays below it: reference_data/README.md)."),
-        parameters={"speed": speed, "paper_speed": TRACK_PAPER_SPEED})
+        parameters={"speed": speed, "paper_speed": TRACK_PAPER_SPEED}, car=car)
 
 
 # ----------------------------------------------------------------------------------------- cases
 
+# the manoeuvres; a case is one of them driven by one car: the bare name for DEFAULT_CAR (the BMW's cases,
+# chicane_050 ...), `<manoeuvre>_<car name>` for any other car (dlc_080_ford_escort)
 CASE_NAMES: tuple[str, ...] = tuple(f"chicane_{p:03d}" for p in CHICANE_FRACTIONS) + (
     "dlc_080", f"circle_r{int(CIRCLE_RADIUS)}", "handling_track")
+MANOEUVRE_NAMES = CASE_NAMES
 _CASE_RE = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 
 
-def validate_case_name(name: str) -> str:
+def case_name(manoeuvre: str, car: ManoeuvreCar = DEFAULT_CAR) -> str:
+    """The case name of a manoeuvre driven by `car`."""
+    return manoeuvre if car.name == DEFAULT_CAR.name else f"{manoeuvre}_{car.name}"
+
+
+def split_case_name(name: str) -> tuple[str, str | None]:
+    """(manoeuvre, car name or None for DEFAULT_CAR) of a case name; raises ValueError for a name that is
+    not one of the manoeuvres, with or without a car suffix."""
     if not isinstance(name, str) or not _CASE_RE.match(name):
         raise ValueError(f"malformed case name {name!r}: lower-case letters, digits and '_' only, "
                          f"starting with a letter")
-    if name not in CASE_NAMES:
-        raise ValueError(f"unknown case {name!r}: choose one of {', '.join(CASE_NAMES)}")
+    if name in MANOEUVRE_NAMES:
+        return name, None
+    for base in sorted(MANOEUVRE_NAMES, key=len, reverse=True):
+        if name.startswith(base + "_") and _CAR_RE.match(name[len(base) + 1:]):
+            return base, name[len(base) + 1:]
+    raise ValueError(f"unknown case {name!r}: choose one of {', '.join(MANOEUVRE_NAMES)}, "
+                     f"optionally with a car suffix (dlc_080_ford_escort)")
+
+
+def validate_case_name(name: str) -> str:
+    split_case_name(name)
     return name
 
 
-def get_manoeuvre(name: str) -> Manoeuvre:
-    name = validate_case_name(name)
-    if name.startswith("chicane_"):
-        return chicane(int(name.split("_")[1]))
-    if name == "dlc_080":
-        return double_lane_change(80.0)
-    if name.startswith("circle_"):
-        return steady_state_circle()
-    if name == "handling_track":
-        return handling_track()
-    raise AssertionError(name)  # pragma: no cover
+def get_manoeuvre(name: str, car: ManoeuvreCar | None = None) -> Manoeuvre:
+    """The manoeuvre of case `name` driven by `car` (default: DEFAULT_CAR for a bare name). A name with a
+    car suffix needs that car (its limits come from its parameter set or the case's provenance.json)."""
+    base, suffix = split_case_name(name)
+    if car is None:
+        if suffix is not None:
+            raise ValueError(f"case {name!r} is driven by car {suffix!r}: its manoeuvre needs that car's data "
+                             f"(from its parameter set, or the case's provenance.json)")
+        car = DEFAULT_CAR
+    if (suffix or DEFAULT_CAR.name) != car.name:
+        raise ValueError(f"case {name!r} names car {suffix or DEFAULT_CAR.name!r}, but the car given is {car.name!r}")
+    if base.startswith("chicane_"):
+        return chicane(int(base.split("_")[1]), car=car)
+    if base == "dlc_080":
+        return double_lane_change(80.0, car=car)
+    if base.startswith("circle_"):
+        return steady_state_circle(car=car)
+    if base == "handling_track":
+        return handling_track(car=car)
+    raise AssertionError(base)  # pragma: no cover

@@ -11,15 +11,20 @@ from harness.manoeuvres import CASE_NAMES, validate_case_name
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("reference", help="generate reference traces with the commonroad MB model",
-                       description="Simulates the commonroad MB multi-body model (vehicle 2, BMW 320i) with the "
-                                   "closed-loop driver through a documented manoeuvre and writes the case in the "
-                                   "FMI cross-check layout. Cases: " + ", ".join(CASE_NAMES))
+                       description="Simulates the commonroad MB multi-body model (--vehicle: commonroad vehicle 1, "
+                                   "2 or 3, or a parameter file; default 2, BMW 320i) with the closed-loop driver "
+                                   "through a documented manoeuvre and writes the case in the FMI cross-check layout "
+                                   "(the BMW's as <manoeuvre>, other cars' as <manoeuvre>_<car>, e.g. "
+                                   "dlc_080_ford_escort). Manoeuvres: " + ", ".join(CASE_NAMES))
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--case", action="append", metavar="NAME", help="case to generate (repeatable)")
     g.add_argument("--all", action="store_true", help="generate every case")
     g.add_argument("--list", action="store_true", help="list the cases and exit")
     g.add_argument("--quirks", nargs="*", metavar="NAME",
                    help="measure the MB model's quirks and limits (all, or the named ones) and print them as JSON")
+    p.add_argument("--vehicle", default="2", metavar="1|2|3|FILE",
+                   help="commonroad vehicle 1 (Ford Escort), 2 (BMW 320i, default), 3 (VW Vanagon), or a YAML/JSON "
+                        "file with the fields of vehiclemodels.parameters_vehicle* (optional 'name' and 'title')")
     p.add_argument("--out", default=str(REFERENCE_DIR), help="root folder of the cases (default reference_data/)")
     p.add_argument("--step", type=float, default=2e-3, help="RK4 step of the MB integration [s] (default 0.002)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -39,28 +44,29 @@ def run(args: argparse.Namespace) -> int:
         out = {n: quirks.ALL[n]() for n in (args.quirks or quirks.ALL)}
         print(json.dumps(out, indent=1))
         return 0
+    from harness.manoeuvres import case_name, get_manoeuvre, split_case_name
+    from harness.reference.vehicles import load_vehicle
+    vehicle = load_vehicle(args.vehicle)
     if args.list:
-        from harness.manoeuvres import get_manoeuvre
         for name in CASE_NAMES:
-            print(f"{name:16s} {get_manoeuvre(name).title}")
+            print(f"{case_name(name, vehicle.car):32s} {get_manoeuvre(case_name(name, vehicle.car), vehicle.car).title}")
         return 0
-    names = list(CASE_NAMES) if args.all else [validate_case_name(n) for n in args.case]
+    names = list(CASE_NAMES) if args.all else [split_case_name(validate_case_name(n))[0] for n in args.case]
     if not (0 < args.step <= 0.005):
         raise ValueError(f"--step must lie in (0, 0.005] s, got {args.step}")
     from harness.reference import generate_case
     from harness.reference.mb import ManoeuvreFailed
     if args.check_integrator:
-        from harness.manoeuvres import get_manoeuvre
         from harness.reference.mb import integrator_check
         for name in names:
-            for row in integrator_check(get_manoeuvre(name)):
+            for row in integrator_check(get_manoeuvre(case_name(name, vehicle.car), vehicle.car), p=vehicle.p):
                 print(name, ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
         return 0
     failed = []
     for name in names:
         t0 = time.time()
         try:
-            run_, files = generate_case(name, Path(args.out), progress=not args.quiet, dt=args.step)
+            run_, files = generate_case(name, Path(args.out), progress=not args.quiet, dt=args.step, vehicle=vehicle)
         except ManoeuvreFailed as exc:
             print(f"{name}: FAILED: {exc}")
             failed.append(name)

@@ -1,7 +1,9 @@
 """Reference traces: the commonroad MB model driven through the documented manoeuvres, converted to the
 LT-CAR FMU's frames and written in the FMI cross-check layout under reference_data/<case>/.
 
-    generate_case("dlc_080")            -> simulates and writes reference_data/dlc_080/
+    generate_case("dlc_080")            -> simulates and writes reference_data/dlc_080/ (vehicle 2, BMW 320i)
+    generate_case("dlc_080", vehicle=load_vehicle("1"))
+                                        -> reference_data/dlc_080_ford_escort/ (the Escort's case)
     write_case(run, directory)          -> the files of one run (atomically, file by file)
 
 Files of a case (see harness/crosscheck.py for the reader):
@@ -22,7 +24,7 @@ from typing import Callable
 import numpy as np
 
 from harness.crosscheck import REFERENCE_DIR, atomic_write_text, format_csv
-from harness.manoeuvres import CASE_NAMES, Manoeuvre, get_manoeuvre, validate_case_name
+from harness.manoeuvres import CASE_NAMES, Manoeuvre, case_name, get_manoeuvre, split_case_name, validate_case_name
 
 IN_COLUMNS = ("time", "delta", "kappa_front", "kappa_rear")
 REF_COLUMNS = ("time", "x", "y", "psi", "v_x", "v_y", "psi_dot", "load_front", "load_rear", "station",
@@ -39,8 +41,13 @@ def case_directory(name: str, root: str | Path = REFERENCE_DIR) -> Path:
 # ----------------------------------------------------------------------------------- thresholds
 
 
-def thresholds_for(m: Manoeuvre) -> dict:
-    """Pass/fail bounds of the LT-CAR FMU (preset bmw320i) against this reference.
+# the car the thresholds were first set for (commonroad vehicle 2): the scaled bounds equal theirs for it
+BASE_WEIGHT_N = 1093.2952334674046 * 9.81   # m g of the BMW 320i
+LOAD_SCALED = ("load_front", "load_rear")
+
+
+def thresholds_for(m: Manoeuvre, weight: float = BASE_WEIGHT_N) -> dict:
+    """Pass/fail bounds of the LT-CAR FMU (the car's fitted preset) against this reference.
 
     Set from what a rigid single-track car can be expected to share with a suspended four-wheel one,
     revised once after the first validation run (documented in reference_data/README.md):
@@ -54,6 +61,11 @@ def thresholds_for(m: Manoeuvre) -> dict:
       only where the loads vary with the longitudinal acceleration (the chicane); at constant speed
       the MB's axle loads vary by a few hundred newtons through roll-pitch coupling that LT-CAR has
       not, and only their error is bounded.
+
+    Which bounds depend on the car: the manoeuvre fixes the path, the speeds and the lateral
+    accelerations (the same for every car, the DLC lanes scale with its width), so path, v_x, v_y and
+    psi_dot bounds and the load correlations are car-independent; axle-load errors scale with the
+    car's weight `weight` = m g [N] (bound = BMW bound x weight / BASE_WEIGHT_N, rounded to 1 N).
     """
     kind = m.name.split("_")[0]
     if kind == "chicane":
@@ -72,23 +84,37 @@ def thresholds_for(m: Manoeuvre) -> dict:
         opened = {"v_x": {"rms": 1.5, "max": 2.5}, "v_y": {"rms": 0.2, "max": 0.5},
                   "psi_dot": {"rms": 0.02, "max": 0.05},
                   "load_front": {"rms": 200.0, "max": 600.0}, "load_rear": {"rms": 200.0, "max": 600.0}}
-    return {"car": "bmw320i",
-            "notes": ("Bounds for the LT-CAR FMU (preset bmw320i) against this reference; rationale in "
+    if not (weight > 0 and np.isfinite(weight)):
+        raise ValueError(f"weight must be a positive number of newtons, got {weight!r}")
+    scale = weight / BASE_WEIGHT_N
+    for bounds in (closed, opened):
+        for sig in LOAD_SCALED:
+            bounds[sig] = {k: float(round(v * scale)) for k, v in bounds[sig].items()}
+    car = m.car.name
+    return {"car": car,
+            "notes": (f"Bounds for the LT-CAR FMU (preset {car}) against this reference; rationale in "
                       "reference_data/README.md. Each number bounds the RMS and the maximum error unless given "
-                      "as rms/max; *_correlation is a lower bound on the Pearson correlation with the reference."),
+                      "as rms/max; *_correlation is a lower bound on the Pearson correlation with the reference. "
+                      "Path, v_x, v_y, psi_dot and the correlations are car-independent (the manoeuvre fixes path, "
+                      "speeds and lateral accelerations); the axle-load errors scale with the car's weight "
+                      f"(x {scale:.4f} of the bounds set for the BMW 320i, m g = {BASE_WEIGHT_N:.0f} N)."),
+            "_scaling": {"car_independent": ["path_error", "v_x", "v_y", "psi_dot", "load_front_correlation",
+                                             "load_rear_correlation"],
+                         "scaled_with_weight": list(LOAD_SCALED), "weight_N": float(weight),
+                         "base_weight_N": BASE_WEIGHT_N, "factor": float(scale)},
             "closed_loop": closed, "open_loop": opened}
 
 
 # --------------------------------------------------------------------------------------- writing
 
 
-def _measured(run) -> dict:
+def _measured(run, p) -> dict:
     """Figures of the run (quirks and tracking), all measured on the stored samples."""
-    from harness.reference.mb import vehicle_parameters
-    p = vehicle_parameters()
     fm = run.fmu
     v = np.hypot(fm["v_x"], fm["v_y"])
     v_ref = run.manoeuvre.speed.speed_at(run.station)
+    a_prof = run.manoeuvre.speed.acceleration_at(run.station)
+    a_drive = np.array([run.manoeuvre.car.drive_limit(float(vv)) for vv in v])
     delta = fm["delta"]
     rate = np.diff(delta) / np.diff(run.t)
     brake = run.accel_demand < 0
@@ -111,6 +137,8 @@ def _measured(run) -> dict:
                              "max_abs": float(np.max(np.abs(run.lateral_offset)))},
         "speed_error_mps": {"rms": float(np.sqrt(np.mean((v - v_ref) ** 2))), "max_abs": float(np.max(np.abs(v - v_ref)))},
         "speed_mps": {"min": float(v.min()), "max": float(v.max())},
+        "profile_acceleration_above_drive_limit_samples": int(np.sum(a_prof > a_drive + 1e-12)),
+        "profile_acceleration_to_drive_limit_max_ratio": float(np.max(a_prof / a_drive)),
         "lateral_acceleration_mps2_max_abs": float(np.max(np.abs(a_lat))),
         "steering_angle_rad": {"min": float(delta.min()), "max": float(delta.max())},
         "steering_rate_radps_max_abs": float(np.max(np.abs(rate))),
@@ -129,9 +157,22 @@ def _measured(run) -> dict:
     }
 
 
-def provenance(run) -> dict:
-    from harness.reference.mb import VEHICLE_ID, VEHICLE_NAME, package_version, vehicle_parameters
-    p = vehicle_parameters()
+def path_check(m: Manoeuvre) -> dict:
+    """Figures of the manoeuvre's path and speed profile that `validate` recomputes and compares (the
+    descriptions alone would miss a changed constant that the text does not print)."""
+    path, sp = m.path, m.speed
+    return {"path": {"length_m": float(path.length), "x_end_m": float(path.x[-1]), "y_end_m": float(path.y[-1]),
+                     "kappa_max_abs": float(np.max(np.abs(path.kappa))), "samples": int(len(path.s))},
+            "speed_profile": {"v_min": float(sp.v.min()), "v_max": float(sp.v.max()),
+                              "v_mean": float(np.mean(sp.v)),
+                              "time_start_to_stop_s": float(sp.time_at(m.s_stop) - sp.time_at(m.s_start))}}
+
+
+def provenance(run, vehicle=None) -> dict:
+    from harness.reference.mb import package_version
+    from harness.reference.vehicles import vehicle_of_car
+    vehicle = vehicle if vehicle is not None else vehicle_of_car(run.manoeuvre.car.name)
+    p = vehicle.p
     m = run.manoeuvre
     keys = ("m", "m_s", "m_uf", "m_ur", "a", "b", "h_cg", "h_s", "I_z", "I_Phi_s", "I_y_s", "I_xz_s", "T_f", "T_r",
             "R_w", "I_y_w", "K_zt", "K_sf", "K_sr", "K_sdf", "K_sdr", "T_sb", "T_se")
@@ -139,9 +180,15 @@ def provenance(run) -> dict:
         "case": m.name,
         "title": m.title,
         "generator": {"package": "commonroad-vehicle-models", "version": package_version(),
-                      "model": "vehicle_dynamics_mb (multi-body, 29 states)", "vehicle_id": VEHICLE_ID,
-                      "vehicle": VEHICLE_NAME, "python": platform.python_version(), "numpy": np.__version__},
-        "vehicle_parameters": {k: float(getattr(p, k)) for k in keys},
+                      "model": "vehicle_dynamics_mb (multi-body, 29 states)", "vehicle_id": vehicle.vehicle_id,
+                      "vehicle": vehicle.title, "vehicle_source": vehicle.source,
+                      "vehicle_source_sha256": vehicle.source_sha256,
+                      "python": platform.python_version(), "numpy": np.__version__},
+        "car": m.car.as_dict(),
+        "vehicle_parameters": {**{k: float(getattr(p, k)) for k in keys},
+                               "longitudinal": {k: float(getattr(p.longitudinal, k)) for k in
+                                                ("a_max", "v_switch", "v_max", "v_min")},
+                               "steering": {k: float(getattr(p.steering, k)) for k in ("min", "max", "v_min", "v_max")}},
         "integrator": {"method": "classical RK4, fixed step", "step_s": run.dt,
                        "driver_rate_Hz": run.extra.get("driver_rate", 100.0), "sample_rate_Hz": m.sample_rate},
         "driver_gains": run.gains.as_dict(),
@@ -150,9 +197,18 @@ def provenance(run) -> dict:
         "notes": m.notes,
         "manoeuvre_parameters": m.parameters,
         "stations_m": {"start": m.s_start, "stop": m.s_stop},
-        "command": f".venv/bin/python -m harness reference --case {m.name}",
-        "measured": _measured(run),
+        "check": path_check(m),
+        "command": command(m.name, vehicle),
+        "measured": _measured(run, p),
     }
+
+
+def command(name: str, vehicle) -> str:
+    """The command that regenerates a case (the manoeuvre's name without the car suffix, and --vehicle)."""
+    base, _ = split_case_name(name)
+    if vehicle.vehicle_id == 2:
+        return f".venv/bin/python -m harness reference --case {base}"
+    return f".venv/bin/python -m harness reference --case {base} --vehicle {vehicle.vehicle_id or vehicle.source}"
 
 
 def _fmt(x, nd=3):
@@ -177,8 +233,8 @@ def readme(run, prov: dict, thresholds: dict) -> str:
     gains = "\n".join(f"| {k} | {v:g} |" for k, v in prov["driver_gains"].items())
     return f"""# {m.title} (`{m.name}`)
 
-Reference trace of the commonroad **MB** multi-body model ({g['package']} {g['version']}, BSD-3; vehicle
-{g['vehicle_id']}: {g['vehicle']}), driven by the harness's closed-loop driver (`harness/driver.py`) and
+Reference trace of the commonroad **MB** multi-body model ({g['package']} {g['version']}, BSD-3;
+{g['vehicle']}), driven by the harness's closed-loop driver (`harness/driver.py`) and
 converted to the LT-CAR FMU's frames. Regenerate with
 
     {prov['command']}
@@ -187,7 +243,11 @@ converted to the LT-CAR FMU's frames. Regenerate with
 - Path: {m.path.description}
 - Speed profile: {m.speed.description}. {m.notes}
 - Driven from station {m.s_start:g} m to {m.s_stop:.1f} m ({me['duration_s']:.2f} s, {me['samples']} samples at {m.sample_rate:g} Hz).
-- Geometry and profiles: `harness/manoeuvres.py` (`get_manoeuvre("{m.name}")`).
+- Geometry and profiles: `harness/manoeuvres.py` (`get_manoeuvre("{m.name}", car)`), laid out for this car:
+  width {m.car.width:g} m (ISO 3888-1 cones), driver wheelbase {m.car.wheelbase:g} m, powertrain limit
+  {m.car.drive_a_max:g} m/s^2 up to {m.car.drive_v_switch:g} m/s and {m.car.drive_a_max:g} x {m.car.drive_v_switch:g} / v above,
+  braking clamp {m.car.brake_a_max:g} m/s^2, top speed {m.car.v_max:g} m/s, {m.car.driven_axle}-wheel drive
+  (`provenance.json` "car"; `validate` rebuilds the manoeuvre from it and refuses a mismatch).
 
 ## Files
 - `{m.name}_in.csv`: {', '.join(IN_COLUMNS)}. delta is the MB front road-wheel angle (both wheels), sign
@@ -208,7 +268,7 @@ converted to the LT-CAR FMU's frames. Regenerate with
 - Integrator: {prov['integrator']['method']}, step {run.dt*1e3:g} ms; driver at {prov['integrator']['driver_rate_Hz']:g} Hz (inputs held).
 - Vehicle parameters (commonroad names): m {vp['m']:.2f} kg (sprung {vp['m_s']:.2f}), a {vp['a']:.4f} m, b {vp['b']:.4f} m,
   h_cg {vp['h_cg']:.4f} m, I_z {vp['I_z']:.1f} kg m^2, I_xz {vp['I_xz_s']:g}, track {vp['T_f']:.3f}/{vp['T_r']:.3f} m,
-  R_w {vp['R_w']:g} m, brake split front {vp['T_sb']:g}, drive split front {vp['T_se']:g} (rear-wheel drive).
+  R_w {vp['R_w']:g} m, brake split front {vp['T_sb']:g}, drive split front {vp['T_se']:g} ({m.car.driven_axle}-wheel drive).
   All of them: `provenance.json`.
 
 ### Driver gains
@@ -222,6 +282,7 @@ converted to the LT-CAR FMU's frames. Regenerate with
 | path tracking: lateral offset RMS / max | {_fmt(me['lateral_offset_m']['rms'])} / {_fmt(me['lateral_offset_m']['max_abs'])} m |
 | speed tracking error RMS / max | {_fmt(me['speed_error_mps']['rms'])} / {_fmt(me['speed_error_mps']['max_abs'])} m/s |
 | speed range | {me['speed_mps']['min']:.2f} .. {me['speed_mps']['max']:.2f} m/s |
+| profile samples asking more than the car's drive limit | {me['profile_acceleration_above_drive_limit_samples']} (largest ratio {me['profile_acceleration_to_drive_limit_max_ratio']:.2f}) |
 | max lateral acceleration (v psi_dot) | {_fmt(me['lateral_acceleration_mps2_max_abs'])} m/s^2 |
 | steering angle range / max rate | {_fmt(me['steering_angle_rad']['min'])} .. {_fmt(me['steering_angle_rad']['max'])} rad / {_fmt(me['steering_rate_radps_max_abs'])} rad/s |
 | acceleration demand range | {_fmt(me['acceleration_demand_mps2']['min'])} .. {_fmt(me['acceleration_demand_mps2']['max'])} m/s^2 |
@@ -235,7 +296,8 @@ converted to the LT-CAR FMU's frames. Regenerate with
 
 ## Validation thresholds (`thresholds.json`)
 Bounds for the LT-CAR FMU with preset `{thresholds['car']}` (requirements, not results; the rationale is in
-`reference_data/README.md`). Each number bounds both the RMS and the maximum error unless split into
+`reference_data/README.md`). Path, speed and yaw-rate bounds and the load correlations are car-independent;
+the axle-load bounds scale with the car's weight (x {thresholds['_scaling']['factor']:.4f} of the BMW 320i's). Each number bounds both the RMS and the maximum error unless split into
 rms/max; `*_correlation` is a lower bound on the Pearson correlation of the axle load with the
 reference's. Open loop has no position bound (a replay integrates any model difference into position).
 
@@ -245,8 +307,11 @@ reference's. Open loop has no position bound (a replay integrates any model diff
 """
 
 
-def write_case(run, directory: Path) -> list[Path]:
-    """Writes the case files of an MBRun into `directory` (each file atomically)."""
+def write_case(run, directory: Path, vehicle=None) -> list[Path]:
+    """Writes the case files of an MBRun into `directory` (each file atomically); `vehicle` is the
+    ReferenceVehicle driven (default: the commonroad car of the manoeuvre's car name)."""
+    from harness.reference.vehicles import vehicle_of_car
+    vehicle = vehicle if vehicle is not None else vehicle_of_car(run.manoeuvre.car.name)
     m = run.manoeuvre
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -259,8 +324,8 @@ def write_case(run, directory: Path) -> list[Path]:
     for cols in (ins, refs):
         if not all(np.all(np.isfinite(c)) for c in cols):
             raise RuntimeError(f"{m.name}: non-finite values in the trace; nothing written")
-    th = thresholds_for(m)
-    prov = provenance(run)
+    th = thresholds_for(m, float(vehicle.p.m) * 9.81)
+    prov = provenance(run, vehicle)
     contents = {
         f"{m.name}_in.csv": format_csv(IN_COLUMNS, ins, CSV_FORMAT),
         f"{m.name}_ref.csv": format_csv(REF_COLUMNS, refs, CSV_FORMAT),
@@ -280,10 +345,17 @@ DEFAULT_STEP = 2e-3  # RK4 step [s]: see `python -m harness reference --case dlc
 
 
 def generate_case(name: str, root: str | Path = REFERENCE_DIR, progress: bool = True,
-                  dt: float = DEFAULT_STEP) -> tuple[object, list[Path]]:
-    """Simulates case `name` and writes its files under root/name. Returns (run, files)."""
+                  dt: float = DEFAULT_STEP, vehicle=None) -> tuple[object, list[Path]]:
+    """Simulates manoeuvre `name` (dlc_080, ...) with `vehicle` (a ReferenceVehicle; default commonroad
+    vehicle 2) and writes the case under root/<case name> (the manoeuvre's name, with the car's name as
+    suffix for cars other than the BMW). Returns (run, files)."""
     from harness.reference import mb
-    m = get_manoeuvre(name)
+    from harness.reference.vehicles import load_vehicle
+    vehicle = vehicle if vehicle is not None else load_vehicle()
+    base, suffix = split_case_name(name)
+    if suffix is not None and suffix != vehicle.name:
+        raise ValueError(f"case {name!r} is for car {suffix!r}, not {vehicle.name!r}")
+    m = get_manoeuvre(case_name(base, vehicle.car), vehicle.car)
     bar = None
     cb: Callable[[float], None] | None = None
     if progress:
@@ -298,11 +370,11 @@ def generate_case(name: str, root: str | Path = REFERENCE_DIR, progress: bool = 
                 bar.update(step)
                 last[0] += step
     try:
-        run = mb.simulate(m, mb.gains_for(m), dt=dt, progress=cb)
+        run = mb.simulate(m, mb.gains_for(m), dt=dt, progress=cb, p=vehicle.p)
     finally:
         if bar is not None:
             bar.close()
-    files = write_case(run, Path(root) / m.name)
+    files = write_case(run, Path(root) / m.name, vehicle)
     return run, files
 
 

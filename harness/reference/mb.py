@@ -1,4 +1,5 @@
-"""The commonroad `MB` multi-body model (vehicle 2, BMW 320i) driven by the harness's driver.
+"""The commonroad `MB` multi-body model (any commonroad parameter set, harness/reference/vehicles.py;
+default vehicle 2, BMW 320i) driven by the harness's driver.
 
 commonroad-vehicle-models (BSD-3) implements the model in `vehiclemodels.vehicle_dynamics_mb`:
 29 states, inputs u = (steering velocity of the front wheels [rad/s], longitudinal acceleration
@@ -45,19 +46,19 @@ import numpy as np
 
 try:
     from vehiclemodels.init_mb import init_mb
-    from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
     from vehiclemodels.vehicle_dynamics_mb import vehicle_dynamics_mb
 except ImportError as exc:  # pragma: no cover - depends on the environment
     raise ImportError("the reference traces need the PyPI package commonroad-vehicle-models "
                       "(pip install commonroad-vehicle-models)") from exc
 
 from harness.driver import Driver, DriverGains
-from harness.manoeuvres import Manoeuvre, drive_limit
+from harness.manoeuvres import Manoeuvre
 
 G = 9.81  # the MB model's own gravity constant
 N_STATES = 29
-VEHICLE_ID = 2
+VEHICLE_ID = 2                                  # the default reference car
 VEHICLE_NAME = "BMW 320i (commonroad vehicle 2)"
+SETTLE_RESIDUAL = 1e-9  # largest vertical acceleration [m/s^2, rad/s^2] accepted as the static equilibrium
 
 
 def package_version() -> str:
@@ -67,8 +68,16 @@ def package_version() -> str:
         return "unknown"
 
 
-def vehicle_parameters():
-    return parameters_vehicle2()
+def vehicle_parameters(vehicle: str | int | None = None):
+    """The commonroad parameter set of vehicle 1, 2 (default) or 3, or of a parameter file."""
+    from harness.reference.vehicles import load_vehicle
+    return load_vehicle(vehicle).p
+
+
+def parameters_for(manoeuvre: Manoeuvre):
+    """The parameter set of the commonroad car a manoeuvre is laid out for (by its car's name)."""
+    from harness.reference.vehicles import vehicle_of_car
+    return vehicle_of_car(manoeuvre.car.name).p
 
 
 # ------------------------------------------------------------------------------- per-wheel quantities
@@ -149,7 +158,9 @@ def settle_vertical(x0: np.ndarray, p) -> np.ndarray:
 
     Quirk: init_mb starts the sprung mass at z = 0, about 1.7 cm from its equilibrium, so an unsettled
     start shakes the wheel loads by about +-300 N for a second. Solves f = 0 for the vertical
-    accelerations instead (straight running, zero inputs)."""
+    accelerations instead (straight running, zero inputs). Convergence is judged by the residual
+    (largest vertical acceleration below SETTLE_RESIDUAL), not by fsolve's status: on vehicle 3 fsolve
+    reports ier 5 ("not making good progress") at a residual of 7e-15, i.e. at the solution."""
     from scipy.optimize import fsolve
     x0 = np.asarray(x0, float).copy()
 
@@ -159,8 +170,10 @@ def settle_vertical(x0: np.ndarray, p) -> np.ndarray:
         f = np.array(vehicle_dynamics_mb(list(x), [0.0, 0.0], p))
         return f[list(_VERTICAL_ACC)]
     z, info, ier, msg = fsolve(res, x0[list(_VERTICAL)], full_output=True, xtol=1e-13)
-    if ier != 1 or np.max(np.abs(res(z))) > 1e-6:
-        raise RuntimeError(f"MB static equilibrium not found: {msg}")
+    residual = float(np.max(np.abs(res(z))))
+    if not (np.all(np.isfinite(z)) and residual <= SETTLE_RESIDUAL):
+        raise RuntimeError(f"MB static equilibrium not found: largest vertical acceleration {residual:.3g} after "
+                           f"fsolve (status {ier}: {msg.strip()})")
     x0[list(_VERTICAL)] = z
     return x0
 
@@ -220,7 +233,7 @@ def _rk4_step(f: Callable, x: np.ndarray, u: list, dt: float) -> np.ndarray:
 def simulate(manoeuvre: Manoeuvre, gains: DriverGains | None = None, dt: float = 2e-3,
              driver_rate: float = 100.0, progress: Callable[[float], None] | None = None,
              max_offset: float = 4.0, t_max: float | None = None, min_wheel_load: float = 0.0,
-             max_brake_slip: float = 0.5, method: str = "rk4", rtol: float = 1e-8) -> MBRun:
+             max_brake_slip: float = 0.5, method: str = "rk4", rtol: float = 1e-8, p=None) -> MBRun:
     """Drives the MB model through the manoeuvre with the driver, fixed-step RK4.
 
     The driver runs at `driver_rate` [Hz] (inputs held in between), samples are taken at the
@@ -229,11 +242,12 @@ def simulate(manoeuvre: Manoeuvre, gains: DriverGains | None = None, dt: float =
     the RK4 results). Raises ManoeuvreFailed if the car leaves the path by more than
     `max_offset` metres, stops, produces non-finite states, lifts a wheel (load below
     `min_wheel_load`: past lift-off the model's negative loads reverse the tire forces and its motion
-    is no longer physical) or locks one (brake slip beyond `max_brake_slip`).
+    is no longer physical) or locks one (brake slip beyond `max_brake_slip`). `p` is the commonroad
+    parameter set (default: that of the manoeuvre's car, by name); the traction limit is the manoeuvre's car's.
     """
-    p = vehicle_parameters()
+    p = parameters_for(manoeuvre) if p is None else p
     gains = gains or gains_for(manoeuvre)
-    driver = Driver(manoeuvre.path, manoeuvre.speed, gains, drive_limit=drive_limit)
+    driver = Driver(manoeuvre.path, manoeuvre.speed, gains, drive_limit=manoeuvre.car.drive_limit)
     x = initial_state(manoeuvre, p)
     n_sub = int(round(1.0 / (driver_rate * dt)))
     n_sample = int(round(1.0 / (manoeuvre.sample_rate * dt)))
@@ -341,17 +355,17 @@ def gains_for(manoeuvre: Manoeuvre) -> DriverGains:
 
 
 def integrator_check(manoeuvre: Manoeuvre, steps=(5e-4, 1e-3, 2e-3, 5e-3), reference_method: str = "LSODA",
-                     rtol: float = 1e-8) -> list[dict]:
+                     rtol: float = 1e-8, p=None) -> list[dict]:
     """Drives the manoeuvre with RK4 at each step and with a scipy solver at rtol, and returns per RK4
     step the largest deviation from the scipy run (position, v_y, psi_dot, front load) and wall times."""
     import time
     t0 = time.perf_counter()
-    ref = simulate(manoeuvre, dt=1e-3, method=reference_method, rtol=rtol)
+    ref = simulate(manoeuvre, dt=1e-3, method=reference_method, rtol=rtol, p=p)
     rows = [{"method": f"{reference_method} rtol {rtol:g}", "wall_s": time.perf_counter() - t0}]
     for dt in steps:
         t0 = time.perf_counter()
         try:
-            run = simulate(manoeuvre, dt=dt)
+            run = simulate(manoeuvre, dt=dt, p=p)
         except (ManoeuvreFailed, ValueError) as exc:
             rows.append({"method": f"RK4 {dt * 1e3:g} ms", "error": str(exc)})
             continue
