@@ -493,9 +493,9 @@ def controller_for_case(case, car, step: float = DEFAULT_STEP, servo: bool = Tru
     A case that is not one of the documented manoeuvres (the synthetic test fixture) is driven along
     the reference's own trajectory and speed with the default gains."""
     from harness import driver as driver_mod
-    from harness import manoeuvres
-    if case.name in manoeuvres.CASE_NAMES:
-        man = manoeuvres.get_manoeuvre(case.name)
+    from harness.case_manoeuvre import rebuild_manoeuvre
+    man = rebuild_manoeuvre(case)   # the manoeuvre for the case's own car, checked against its provenance
+    if man is not None:
         driver = driver_mod.driver_for(man)
         # the station of the reference's state at StartTime
         s0 = float(np.interp(case.start_time, case.reference.time, case.reference["station"]))

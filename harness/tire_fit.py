@@ -1,4 +1,6 @@
-"""The LT-CAR car that matches the commonroad MB reference (vehicle 2, BMW 320i).
+"""The LT-CAR car that matches a commonroad MB reference car (vehicle 1, 2 or 3, or a parameter file;
+default vehicle 2, BMW 320i; harness/reference/vehicles.py). The preset is named after the car
+(ford_escort, bmw320i, vw_vanagon) and drives the car's own driven axle (commonroad T_se).
 
 Mass and geometry come from the reference's parameter set; the Magic Formula coefficients of
 Appendix A are fitted by nonlinear least squares (scipy.optimize.least_squares) to the reference
@@ -55,9 +57,11 @@ EVAL_SPEED = 20.0  # m/s: speed of the FMU points (the tire curves do not depend
 # ------------------------------------------------------------------------------------- reference
 
 
-def reference_vehicle():
-    from harness.reference.mb import vehicle_parameters
-    return vehicle_parameters()
+def reference_vehicle(vehicle=None):
+    """The commonroad parameter set (vehiclemodels object) of `vehicle` (a ReferenceVehicle, or 1|2|3|FILE;
+    default vehicle 2)."""
+    from harness.reference.vehicles import ReferenceVehicle, load_vehicle
+    return (vehicle if isinstance(vehicle, ReferenceVehicle) else load_vehicle(vehicle)).p
 
 
 def nominal_wheel_loads(p=None) -> dict[str, float]:
@@ -166,10 +170,12 @@ def _stats(res: np.ndarray) -> dict[str, float]:
     return {"rms": float(np.sqrt(np.mean(res**2))), "max": float(np.max(np.abs(res)))}
 
 
-def fit(fmu: LoadedFmu | str | None = None, progress=None) -> dict:
-    """Fits both axles; returns the preset dictionary (parameters, residuals, provenance)."""
-    from harness.reference.mb import VEHICLE_NAME
-    p = reference_vehicle()
+def fit(fmu: LoadedFmu | str | None = None, progress=None, vehicle=None) -> dict:
+    """Fits both axles of `vehicle` (a ReferenceVehicle or 1|2|3|FILE, default vehicle 2); returns the preset
+    dictionary (parameters, driven axle, residuals, provenance)."""
+    from harness.reference.vehicles import ReferenceVehicle, load_vehicle
+    veh = vehicle if isinstance(vehicle, ReferenceVehicle) else load_vehicle(vehicle)
+    p = veh.p
     loads = nominal_wheel_loads(p)
     curves = {ax: CurveSet.build(loads[ax], p) for ax in AXLES}
     start = _start_values(p)
@@ -239,9 +245,10 @@ def fit(fmu: LoadedFmu | str | None = None, progress=None) -> dict:
     full = dict(car)
     full.update({k: float(v) for k, v in sorted(params.items())})
     return {
-        "description": (f"LT-CAR car matching the commonroad MB reference {VEHICLE_NAME}: mass data of its "
+        "description": (f"LT-CAR car matching the commonroad MB reference {veh.title}: mass data of its "
                         f"parameter set, Appendix A tire coefficients fitted to its tire model"),
-        "driven_axle": "rear",
+        "name": veh.name,
+        "driven_axle": veh.driven_axle,
         "parameters": full,
         "fit": {
             "method": "scipy.optimize.least_squares (trf, bounds), stages: " + ", ".join(h["stage"] for h in history),
@@ -259,30 +266,35 @@ def fit(fmu: LoadedFmu | str | None = None, progress=None) -> dict:
             "seconds": round(time.time() - t0, 1),
             "loss_function_form": "standard (FMU default)",
         },
-        "source": source_info(p),
+        "source": source_info(veh),
     }
 
 
 def car_parameters(p=None) -> dict[str, float]:
-    """m, a, b, h, I_zz, I_xz, g of the LT-CAR car from commonroad vehicle 2 (see `source_info`)."""
+    """m, a, b, h, I_zz, I_xz, g of the LT-CAR car from a commonroad parameter set (default vehicle 2;
+    see `source_info`)."""
     p = p or reference_vehicle()
     return {"m": float(p.m), "a": float(p.a), "b": float(p.b), "h": float(p.h_cg), "I_zz": float(p.I_z),
             "I_xz": float(p.I_xz_s), "g": 9.81}
 
 
-def source_info(p=None) -> dict:
-    from harness.reference.mb import VEHICLE_NAME, package_version
-    p = p or reference_vehicle()
+def source_info(vehicle=None) -> dict:
+    from harness.reference.mb import package_version
+    from harness.reference.vehicles import ReferenceVehicle, load_vehicle
+    veh = vehicle if isinstance(vehicle, ReferenceVehicle) else load_vehicle(vehicle)
+    p = veh.p
     g = 9.81
+    axle = veh.driven_axle
     x_cg_total = (p.m_uf * p.a - p.m_ur * p.b) / p.m  # whole-car centre of mass ahead of the sprung one
     return {
-        "generator": f"commonroad-vehicle-models {package_version()} (PyPI, BSD-3), parameters_vehicle2: {VEHICLE_NAME}",
+        "generator": f"commonroad-vehicle-models {package_version()} (PyPI, BSD-3), {veh.source}: {veh.title}",
+        "vehicle": veh.describe(),
         "mapping": {
             "m": "m (total mass, MASS)", "a": "a (LENA, sprung-mass CG to front axle)",
             "b": "b (LENB, sprung-mass CG to rear axle)", "h": "h_cg (HCG, total-mass CG height)",
             "I_zz": "I_z (IZZ, sprung-mass yaw inertia: the MB yaw equation uses it with the total mass)",
             "I_xz": "I_xz_s (IXZ) = 0 in the data", "g": "9.81 (the MB model's constant)",
-            "driven_axle": "rear: T_se = 0 sends all engine torque to the rear wheels",
+            "driven_axle": f"{axle}: T_se = {p.T_se:g} sends all engine torque to the {axle} wheels",
         },
         "notes": (f"The MB planar equations use m, I_z and the lever arms a, b about the sprung-mass centre, so "
                   f"those are taken; the whole-car centre of mass (with the unsprung masses) lies "
@@ -302,7 +314,7 @@ def write_preset(preset: dict, directory: Path = FITTED_DIR, name: str = PRESET_
     return path
 
 
-def plot(preset: dict, path: Path, fmu: LoadedFmu | str | None = None) -> Path:
+def plot(preset: dict, path: Path, fmu: LoadedFmu | str | None = None, vehicle=None) -> Path:
     """PNG of the reference and fitted curves (front axle; the rear differs by < 1e-3 in mu)."""
     import matplotlib
     matplotlib.use("Agg")
@@ -312,7 +324,9 @@ def plot(preset: dict, path: Path, fmu: LoadedFmu | str | None = None) -> Path:
 
     from harness.crosscheck import atomic_write_bytes
 
-    p = reference_vehicle()
+    from harness.reference.vehicles import ReferenceVehicle, load_vehicle
+    veh = vehicle if isinstance(vehicle, ReferenceVehicle) else load_vehicle(vehicle)
+    p = veh.p
     Fz = nominal_wheel_loads(p)["front"]
     tires = LtcarTires(fmu, base_parameters=car_parameters(p))
     prm = preset["parameters"]
@@ -344,7 +358,7 @@ def plot(preset: dict, path: Path, fmu: LoadedFmu | str | None = None) -> Path:
         a.legend(fontsize=7)
         a.set_ylabel("force / load [-]")
     r = preset["fit"]["residuals_mu"]["front"]
-    fig.suptitle(f"BMW 320i tire (commonroad vehicle 2, F_z = {Fz:.0f} N) and its LT-CAR fit; front RMS residual "
+    fig.suptitle(f"{veh.title}: tire at F_z = {Fz:.0f} N and its LT-CAR fit; front RMS residual "
                  f"{r['all']['rms']:.4f}, max {r['all']['max']:.4f}")
     fig.tight_layout()
     buf = io.BytesIO()

@@ -25,6 +25,7 @@ from harness.cosim import (
     run_closed_loop,
     run_open_loop,
 )
+from harness.case_manoeuvre import check_car, rebuild_manoeuvre
 from harness.crosscheck import MODES, Case, atomic_write_text, check_fmu_variables, default_reference_dir, load_cases
 from harness.fmi import FmuError, LoadedFmu, default_fmu_path, fmu_file_hash
 from harness.metrics import Comparison, compare, failed_comparison, metrics_csv, summary_line
@@ -49,11 +50,16 @@ class ValidationRun:
 
 
 def car_for(case: Case, override: str | None = None) -> CarPreset:
+    """The LT-CAR parameters of a case: `override` (a preset name or file), else the case's thresholds.json
+    "car", which for a documented manoeuvre must be the car it was generated with (harness.case_manoeuvre)."""
     name = override or case.thresholds.car or DEFAULT_CAR
     try:
-        return resolve_car(name)
+        preset = resolve_car(name)
     except ValueError as exc:
         raise ValueError(f"case {case.name}: LT-CAR parameters {name!r}: {exc}") from None
+    if override is None:
+        check_car(case, preset)
+    return preset
 
 
 def fmu_identity(fmu: LoadedFmu) -> dict[str, object]:
@@ -78,6 +84,7 @@ def _simulate_all(fmu: LoadedFmu, cases: list[Case], modes: Sequence[str], step:
     from tqdm import tqdm
     for case in cases:
         check_fmu_variables(fmu, case)
+        rebuild_manoeuvre(case)   # refuses a case whose stored manoeuvre or car disagree with the code's
     run = ValidationRun(cases=cases)
     run.identity = fmu_identity(fmu)
     from harness.report import git_revision

@@ -200,14 +200,19 @@ def test_mb_detects_a_lifted_wheel():
 
 # ------------------------------------------------------------------------------------ stored cases
 
-@pytest.mark.parametrize("name", M.CASE_NAMES)
+CAR_SUFFIXES = ("", "_ford_escort", "_vw_vanagon")   # the three commonroad cars' case sets
+
+
+@pytest.mark.parametrize("name", [n + s for s in CAR_SUFFIXES for n in M.CASE_NAMES])
 def test_stored_case_is_complete_and_consistent(name):
+    from harness.case_manoeuvre import rebuild_manoeuvre
     d = REFERENCE_DIR / name
     if not d.is_dir():
         pytest.fail(f"{d} missing: generate it with `python -m harness reference --case {name}`")
     case = read_case(d)
     ref, inp = case.reference, case.inputs
-    m = M.get_manoeuvre(name)
+    m = rebuild_manoeuvre(case)   # the manoeuvre of the case's own car, checked against its provenance
+    mass = json.loads((d / "provenance.json").read_text())["vehicle_parameters"]["m"]
     assert np.array_equal(ref.time, inp.time)
     assert case.options["StopTime"] == pytest.approx(ref.time[-1])
     # starts on the path at the profile speed, ends at the stop station
@@ -217,7 +222,9 @@ def test_stored_case_is_complete_and_consistent(name):
     # axle loads positive and summing to the weight (within the vertical dynamics)
     total = ref["load_front"] + ref["load_rear"]
     assert ref["load_front"].min() > 0 and ref["load_rear"].min() > 0
-    assert np.median(total) == pytest.approx(1093.2952 * 9.81, rel=0.01)
+    assert np.median(total) == pytest.approx(mass * 9.81, rel=0.01)
+    if name in M.CASE_NAMES:   # the BMW's
+        assert mass == pytest.approx(1093.2952, abs=1e-4)
     # the path columns agree with the positions
     xs, ys = m.path.position_at(ref["station"])
     psi = m.path.heading_at(ref["station"])
@@ -228,7 +235,8 @@ def test_stored_case_is_complete_and_consistent(name):
     assert set(th) >= {"closed_loop", "open_loop", "car"}
     prov = json.loads((d / "provenance.json").read_text())
     assert prov["generator"]["package"] == "commonroad-vehicle-models"
-    assert f"python -m harness reference --case {name}" in case.readme
+    base, suffix = M.split_case_name(name)
+    assert f"python -m harness reference --case {base}" in case.readme and th["car"] == m.car.name == (suffix or "bmw320i")
     assert prov["measured"]["negative_wheel_load_samples"] == 0
 
 

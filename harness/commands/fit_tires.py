@@ -1,4 +1,4 @@
-"""`fit-tires`: fit the LT-CAR tire coefficients to the commonroad reference tire (writes a car preset)."""
+"""`fit-tires`: fit the LT-CAR tire coefficients to a commonroad reference car's tire (writes a car preset)."""
 from __future__ import annotations
 
 import argparse
@@ -8,26 +8,38 @@ from harness import tire_fit
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("fit-tires", help="fit the LT-CAR car (preset bmw320i) to the commonroad MB reference")
+    p = sub.add_parser("fit-tires", help="fit the LT-CAR car (preset named after the car) to a commonroad MB reference",
+                       description="Fits the LT-CAR tire coefficients to the commonroad tire of the reference car and "
+                                   "writes the preset (the car's mass data, its driven axle, its name: ford_escort, "
+                                   "bmw320i, vw_vanagon, or a parameter file's name).")
+    p.add_argument("--vehicle", default="2", metavar="1|2|3|FILE",
+                   help="commonroad vehicle 1 (Ford Escort), 2 (BMW 320i, default), 3 (VW Vanagon), or a YAML/JSON "
+                        "file with the fields of vehiclemodels.parameters_vehicle*")
     p.add_argument("--fmu", default=None, help="FMU used to evaluate the LT-CAR tire (default build/ltcar.fmu)")
     p.add_argument("--out-dir", default=str(tire_fit.FITTED_DIR),
                    help="folder of the preset file and its plot (default harness/data/fitted)")
-    p.add_argument("--name", default=tire_fit.PRESET_NAME, help="preset name (default bmw320i)")
+    p.add_argument("--name", default=None, help="preset name (default: the car's, e.g. bmw320i)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG of the curves")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
-    if not args.name or not args.name.replace("_", "").isalnum():
-        raise ValueError(f"--name must be letters, digits and '_', got {args.name!r}")
+
+    from harness.reference.vehicles import load_vehicle
+    vehicle = load_vehicle(args.vehicle)
+    name = vehicle.name if args.name is None else args.name
+    if not name or not name.replace("_", "").isalnum():
+        raise ValueError(f"--name must be letters, digits and '_', got {name!r}")
     out = Path(args.out_dir)
     with tqdm(total=3, desc="fit-tires", unit="stage") as bar:
-        preset = tire_fit.fit(args.fmu, progress=lambda stage: (bar.set_postfix_str(stage), bar.update(1)))
-    path = tire_fit.write_preset(preset, out, args.name)
-    print(f"wrote {path}")
+        preset = tire_fit.fit(args.fmu, progress=lambda stage: (bar.set_postfix_str(stage), bar.update(1)),
+                              vehicle=vehicle)
+    preset["name"] = name
+    path = tire_fit.write_preset(preset, out, name)
+    print(f"wrote {path} ({vehicle.title}, {preset['driven_axle']}-wheel drive)")
     if not args.no_plot:
-        png = tire_fit.plot(preset, out / f"{args.name}_tires.png", args.fmu)
+        png = tire_fit.plot(preset, out / f"{name}_tires.png", args.fmu, vehicle)
         print(f"wrote {png}")
     for ax, res in preset["fit"]["residuals_mu"].items():
         parts = ", ".join(f"{g} rms {r['rms']:.4f} max {r['max']:.4f}" for g, r in res.items())

@@ -174,7 +174,7 @@ def provenance(run, vehicle=None) -> dict:
     vehicle = vehicle if vehicle is not None else vehicle_of_car(run.manoeuvre.car.name)
     p = vehicle.p
     m = run.manoeuvre
-    keys = ("m", "m_s", "m_uf", "m_ur", "a", "b", "h_cg", "h_s", "I_z", "I_Phi_s", "I_y_s", "I_xz_s", "T_f", "T_r",
+    keys = ("l", "w", "m", "m_s", "m_uf", "m_ur", "a", "b", "h_cg", "h_s", "I_z", "I_Phi_s", "I_y_s", "I_xz_s", "T_f", "T_r",
             "R_w", "I_y_w", "K_zt", "K_sf", "K_sr", "K_sdf", "K_sdr", "T_sb", "T_se")
     return {
         "case": m.name,
