@@ -88,7 +88,8 @@ def _check_car_against_vehicle(case, car: ManoeuvreCar, prov: dict, path: Path) 
                               column="vehicle_parameters")
     lo = vp["longitudinal"]
     try:
-        expected = {"width": float(vp["w"]), "wheelbase": round(float(vp["a"]) + float(vp["b"]), 4), "drive_a_max": float(lo["a_max"]),
+        expected = {"width": float(vp["w"]), "wheelbase": round(float(vp["a"]) + float(vp["b"]), 4),
+                    "drive_a_max": float(lo["a_max"]),
                     "drive_v_switch": float(lo["v_switch"]), "brake_a_max": float(lo["a_max"]),
                     "v_max": float(lo["v_max"]),
                     "driven_axle": {1.0: "front", 0.0: "rear"}.get(float(vp["T_se"]), f"split T_se {vp['T_se']}")}

@@ -575,7 +575,8 @@ def steady_state_circle(car: ManoeuvreCar = DEFAULT_CAR) -> Manoeuvre:
     # drive until the speed ramp has reached its end
     s_stop = (CIRCLE_V_END**2 - CIRCLE_V0**2) / (2 * CIRCLE_ACCEL)
     return Manoeuvre(
-        name=case_name(f"circle_r{int(CIRCLE_RADIUS)}", car), title=f"Steady-state circular test, R = {CIRCLE_RADIUS:g} m (ISO 4138 style)",
+        name=case_name(f"circle_r{int(CIRCLE_RADIUS)}", car),
+        title=f"Steady-state circular test, R = {CIRCLE_RADIUS:g} m (ISO 4138 style)",
         path=path, speed=prof, s_start=0.0, s_stop=min(s_stop, path.length - 1.0), sample_rate=20.0,
         notes=(f"Constant radius {CIRCLE_RADIUS:g} m, right-hand; speed rising slowly from {CIRCLE_V0:g} m/s at "
                f"{CIRCLE_ACCEL:g} m/s^2 (quasi steady state) up to {CIRCLE_V_END:g} m/s."),

@@ -323,7 +323,6 @@ def plot(preset: dict, path: Path, fmu: LoadedFmu | str | None = None, vehicle=N
     import matplotlib.pyplot as plt
 
     from harness.crosscheck import atomic_write_bytes
-
     from harness.reference.vehicles import ReferenceVehicle, load_vehicle
     veh = vehicle if isinstance(vehicle, ReferenceVehicle) else load_vehicle(vehicle)
     p = veh.p

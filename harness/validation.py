@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from harness.case_manoeuvre import check_car, rebuild_manoeuvre
 from harness.cosim import (
     DEFAULT_STEP,
     CoSimulator,
@@ -25,7 +26,6 @@ from harness.cosim import (
     run_closed_loop,
     run_open_loop,
 )
-from harness.case_manoeuvre import check_car, rebuild_manoeuvre
 from harness.crosscheck import MODES, Case, atomic_write_text, check_fmu_variables, default_reference_dir, load_cases
 from harness.fmi import FmuError, LoadedFmu, default_fmu_path, fmu_file_hash
 from harness.metrics import Comparison, compare, failed_comparison, metrics_csv, summary_line

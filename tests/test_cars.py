@@ -58,10 +58,10 @@ def test_manoeuvres_take_width_wheelbase_and_drive_limit_from_the_car():
     # the chicane profile respects the car's own traction limit (0.8 of it): the BMW's profile does not
     # for the Escort (the issue: 1.9-2.1 m/s^2 asked against the Escort's 1.64-1.76)
     c_esc, c_bmw = M.get_manoeuvre("chicane_100_ford_escort", escort), M.get_manoeuvre("chicane_100")
-    s = c_esc.speed.s[:-1]
+    ds = np.diff(c_esc.speed.s)
     lim = np.array([escort.drive_limit(v, 0.8) for v in c_esc.speed.v[:-1]])
-    a_esc = np.diff(c_esc.speed.v**2) / (2 * np.diff(s))
-    a_bmw = np.diff(c_bmw.speed.v**2) / (2 * np.diff(s))
+    a_esc = np.diff(c_esc.speed.v**2) / (2 * ds)
+    a_bmw = np.diff(c_bmw.speed.v**2) / (2 * ds)
     lim_bmw_v = np.array([escort.drive_limit(v, 1.0) for v in c_bmw.speed.v[:-1]])
     assert np.all(a_esc <= lim + 1e-9)
     assert np.sum(a_bmw > lim_bmw_v) > 100
@@ -90,7 +90,8 @@ def test_load_bounds_scale_with_the_weight_and_the_rest_do_not():
 # ---------------------------------------------------------------------------------- parameter files
 
 def _vehicle1_yaml(tmp_path: Path, edit=None, suffix=".yaml") -> Path:
-    data = yaml.safe_load((VEHICLE_DIR / "parameters_vehicle1.yaml").read_text())
+    from harness.reference.vehicles import _yaml_loader  # commonroad's file has YAML 1.2 floats (10.0e3)
+    data = yaml.load((VEHICLE_DIR / "parameters_vehicle1.yaml").read_text(), Loader=_yaml_loader())
     if edit:
         edit(data)
     path = tmp_path / f"my_escort{suffix}"

@@ -316,11 +316,12 @@ def test_fit_tires_command_rejects_a_bad_name(capsys, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_stored_fit_residuals_are_those_of_the_stored_parameters(fmu):
+@pytest.mark.parametrize("vehicle, preset", [(1, "ford_escort"), (2, "bmw320i"), (3, "vw_vanagon")])
+def test_stored_fit_residuals_are_those_of_the_stored_parameters(fmu, vehicle, preset):
     """The residuals written into the preset are recomputed from its parameters through the FMU."""
     from harness import tire_fit
-    data = json.loads((tire_fit.FITTED_DIR / "bmw320i.json").read_text())
-    p = mb.vehicle_parameters()
+    data = json.loads((tire_fit.FITTED_DIR / f"{preset}.json").read_text())
+    p = mb.vehicle_parameters(vehicle)
     loads = tire_fit.nominal_wheel_loads(p)
     assert data["fit"]["nominal_wheel_loads_N"] == pytest.approx(loads)
     cf, cr = (tire_fit.CurveSet.build(loads[ax], p) for ax in ("front", "rear"))

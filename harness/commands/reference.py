@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{name}: FAILED: {exc}")
             failed.append(name)
             continue
-        print(f"{name}: wrote {len(files)} files to {files[0].parent} ({time.time() - t0:.0f} s)")
+        print(f"{files[0].parent.name}: wrote {len(files)} files to {files[0].parent} ({time.time() - t0:.0f} s)")
     if failed:
         raise RuntimeError(f"could not drive {', '.join(failed)} (see above); nothing was written for them")
     return 0

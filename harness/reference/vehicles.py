@@ -108,6 +108,19 @@ def _commonroad(vehicle_id: int) -> ReferenceVehicle:
     return ReferenceVehicle(name, title, vehicle_id, f"vehiclemodels parameters_vehicle{vehicle_id}", None, p)
 
 
+def _yaml_loader():
+    """PyYAML's safe loader with YAML 1.2 floats: commonroad's own files write `10.0e3`, which YAML 1.1
+    (PyYAML's default) reads as text."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float",
+                                 re.compile(r"^[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)([eE][-+]?[0-9]+)?$"),
+                                 list("-+0123456789."))
+    return Loader
+
+
 def _read_mapping(path: Path) -> dict:
     try:
         text = path.read_text(encoding="utf-8")
@@ -123,7 +136,7 @@ def _read_mapping(path: Path) -> dict:
     elif path.suffix.lower() in (".yaml", ".yml"):
         import yaml
         try:
-            data = yaml.safe_load(text)
+            data = yaml.load(text, Loader=_yaml_loader())
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f" (line {mark.line + 1})" if mark is not None else ""
@@ -206,7 +219,7 @@ def read_vehicle_file(path: str | Path) -> ReferenceVehicle:
     if not isinstance(title, str):
         raise VehicleFileError(path, "must be text", "title")
     vehicle = ReferenceVehicle(name, title, None, str(path), hashlib.sha256(path.read_bytes()).hexdigest(), p)
-    vehicle.car  # the derived limits and the driven axle are checked here (T_se split -> error naming the field)
+    manoeuvre_car(p, name, str(path))  # checks the derived limits and the driven axle (a T_se split is refused)
     return vehicle
 
 
