@@ -160,7 +160,7 @@ def settle_vertical(x0: np.ndarray, p) -> np.ndarray:
     start shakes the wheel loads by about +-300 N for a second. Solves f = 0 for the vertical
     accelerations instead (straight running, zero inputs). Convergence is judged by the residual
     (largest vertical acceleration below SETTLE_RESIDUAL), not by fsolve's status: on vehicle 3 fsolve
-    reports ier 5 ("not making good progress") at a residual of 7e-15, i.e. at the solution."""
+    reports ier 5 ("not making good progress") at a residual of 3.6e-15 (dlc_080 start), i.e. at the solution."""
     from scipy.optimize import fsolve
     x0 = np.asarray(x0, float).copy()
 
