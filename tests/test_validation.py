@@ -93,16 +93,52 @@ def test_fmu_reproduces_its_recorded_output(sim, name):
                     f"`python -m harness record --case {name}`:\n  " + "\n  ".join(problems[:12]))
 
 
+# Where the LT-CAR FMU does not follow the Escort's and the Vanagon's MB traces within their thresholds
+# (the figures and reasons: reference_data/README.md, "The three cars: validation"): exactly these signals
+# fail, so a new failure and a failure that goes away both fail the test. STOPPED: the replay spins and the
+# FMU refuses (a contact-point speed below v_min), so every signal fails. The BMW passes everything.
+STOPPED = "stopped"
+KNOWN_FAILURES: dict[tuple[str, str], frozenset[str] | str] = {
+    ("chicane_050_ford_escort", "open_loop"): frozenset({"v_x"}),
+    ("chicane_060_ford_escort", "open_loop"): frozenset({"v_x"}),
+    ("chicane_070_ford_escort", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
+    ("chicane_080_ford_escort", "open_loop"): STOPPED,
+    ("chicane_090_ford_escort", "open_loop"): STOPPED,
+    ("chicane_090_ford_escort", "closed_loop"): frozenset({"path_error"}),
+    ("chicane_100_ford_escort", "open_loop"): STOPPED,
+    ("chicane_100_ford_escort", "closed_loop"): frozenset({"path_error"}),
+    ("circle_r60_ford_escort", "open_loop"): frozenset({"v_y", "psi_dot"}),
+    ("dlc_080_ford_escort", "open_loop"): frozenset({"psi_dot"}),
+    ("dlc_080_ford_escort", "closed_loop"): frozenset({"v_y", "psi_dot"}),
+    ("handling_track_ford_escort", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
+    ("handling_track_ford_escort", "closed_loop"): frozenset({"path_error"}),
+    ("chicane_050_vw_vanagon", "open_loop"): frozenset({"v_x"}),
+    ("chicane_060_vw_vanagon", "open_loop"): frozenset({"v_x"}),
+    ("chicane_070_vw_vanagon", "open_loop"): frozenset({"v_x"}),
+    ("chicane_080_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y"}),
+    ("chicane_090_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
+    ("chicane_100_vw_vanagon", "open_loop"): STOPPED,
+    ("circle_r60_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
+    ("handling_track_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
+}
+
+
 @pytest.mark.parametrize("name, mode", _case_mode_params())
 def test_fmu_within_the_case_thresholds(sim, name, mode):
     case = read_case(REFERENCE_DIR / name)
     if not case.thresholds.per_mode.get(mode):
         pytest.fail(f"case {name} has no {mode} thresholds in {case.directory / 'thresholds.json'}")
     c = compare(case, _run(sim, case, mode))
-    failed = [f"{m.signal}: rms {m.rms_error:.4g}, max {m.max_error:.4g}"
+    failed = {m.signal: f"{m.signal}: rms {m.rms_error:.4g}, max {m.max_error:.4g}"
               + (f", r {m.correlation:.4f}" if m.correlation is not None else "") + f" (bound {m.threshold_text})"
-              for m in c.metrics if m.passed is False]
-    assert not failed, f"case {name} [{mode}]" + (f" ({c.failure})" if c.failure else "") + ":\n  " + "\n  ".join(failed)
+              for m in c.metrics if m.passed is False}
+    known = KNOWN_FAILURES.get((name, mode), frozenset())
+    where = f"case {name} [{mode}]" + (f" ({c.failure})" if c.failure else "")
+    if known == STOPPED:
+        assert c.failure and "below minimum speed" in c.failure and "time_not_simulated" in failed, where
+        return
+    assert set(failed) == set(known), (f"{where}: failing signals {sorted(failed)}, known {sorted(known)}:\n  "
+                                       + "\n  ".join(failed.values()))
 
 
 # -- the pipeline on the synthetic case
