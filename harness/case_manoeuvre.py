@@ -8,8 +8,10 @@ figures ("check"), the driver's gains and the commonroad vehicle parameters; thr
 LT-CAR preset ("car") and the weight its load bounds were scaled with. `rebuild_manoeuvre` rebuilds the
 manoeuvre from the stored car and refuses (CrossCheckError naming the case, the file and the field)
 any disagreement; `check_car` refuses an LT-CAR preset that is not the case's car (mass data, driven
-axle). Cases of other origin (the synthetic fixture, imported traces) are not documented manoeuvres
-and are left alone (None).
+axle). Only cases of the reference generator (provenance.json "generator.package" commonroad-vehicle-
+models) carry that record; a case of other origin named after a manoeuvre (an imported trace, `python -m
+harness import`) is driven on that manoeuvre as the code builds it for the default car, unchecked, and
+a case not named after one (the synthetic fixture) gets None.
 """
 from __future__ import annotations
 
@@ -31,6 +33,15 @@ def is_documented(case) -> bool:
     except ValueError:
         return False
     return True
+
+
+GENERATOR_PACKAGE = "commonroad-vehicle-models"
+
+
+def is_generated(prov: dict) -> bool:
+    """Whether a provenance record is the reference generator's (harness/reference/__init__.py)."""
+    gen = prov.get("generator")
+    return isinstance(gen, dict) and gen.get("package") == GENERATOR_PACKAGE
 
 
 def read_provenance(case) -> dict:
@@ -111,6 +122,12 @@ def rebuild_manoeuvre(case) -> Manoeuvre | None:
     from harness.reference import path_check
     prov = read_provenance(case)
     path = Path(case.directory) / "provenance.json"
+    if not is_generated(prov):   # e.g. an imported trace named after the manoeuvre: nothing stored to check
+        try:
+            return get_manoeuvre(case.name)
+        except ValueError as exc:
+            raise CrossCheckError(path, f"case {case.name}: not made by the reference generator, so the car of its "
+                                        f"manoeuvre is unknown: {exc}", column="generator") from None
     if prov.get("case") != case.name:
         raise CrossCheckError(path, f"case {case.name}: provenance.json is that of case {prov.get('case')!r}",
                               column="case")
@@ -147,6 +164,8 @@ def check_car(case, preset) -> None:
     if not is_documented(case):
         return
     prov = read_provenance(case)
+    if not is_generated(prov):
+        return
     path = Path(case.directory) / "provenance.json"
     car = stored_car(case, prov)
     if preset.driven_axle != car.driven_axle:

@@ -119,6 +119,12 @@ def strip_binaries(src: str | os.PathLike, dst: str | os.PathLike) -> list[str]:
         return [i.filename for i in zo.infolist()]
 
 
+# Reference replays the FMU refuses part-way: the car spins beyond the tire limit and a contact-point speed
+# falls below v_min (reference_data/README.md, "The three cars"); case -> time of the refusal [s]
+REFUSED_REPLAYS = {"chicane_080_ford_escort": 10.71, "chicane_090_ford_escort": 13.22,
+                   "chicane_100_ford_escort": 11.32, "chicane_100_vw_vanagon": 11.63}
+
+
 def reference_cases() -> list:
     """The cross-check cases that exist: reference_data/<case>/ and the synthetic test fixture."""
     from harness.crosscheck import REFERENCE_DIR, list_cases, read_case

@@ -221,3 +221,21 @@ def test_validate_refuses_another_cars_preset(escort_case, tmp_path, capsys):
                "--no-progress", "--mode", "open_loop"])
     err = capsys.readouterr().err
     assert rc == 2 and "dlc_080_ford_escort" in err and "column 'car'" in err
+
+
+def test_a_case_of_other_origin_named_after_a_manoeuvre_is_driven_on_it_unchecked(escort_case, tmp_path):
+    """An imported trace (provenance of `harness import`) named dlc_080: the BMW's dlc_080 manoeuvre, no
+    stored manoeuvre to compare; with a car suffix its car is unknown and it is refused."""
+    d = tmp_path / "imported" / "dlc_080"
+    d.mkdir(parents=True)
+    for f in escort_case.iterdir():
+        if f.name.startswith("dlc_080_ford_escort"):
+            shutil.copy(f, d / f.name.replace("dlc_080_ford_escort", "dlc_080"))
+    (d / "provenance.json").write_text(json.dumps({"case": "dlc_080", "generator": {"tool": "python -m harness import"}}))
+    case = read_case(d)
+    m = rebuild_manoeuvre(case)
+    assert m.name == "dlc_080" and m.car == M.DEFAULT_CAR
+    check_car(case, resolve_car("ford_escort"))   # nothing stored to hold the preset against
+    _edit_json(escort_case / "provenance.json", lambda p: p.update(generator={"tool": "elsewhere"}))
+    with pytest.raises(CrossCheckError, match="car of its manoeuvre is unknown"):
+        rebuild_manoeuvre(read_case(escort_case))

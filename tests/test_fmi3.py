@@ -235,9 +235,12 @@ ME_WINDOW = 10.0  # s of each case in Model Exchange (fmpy's CVode calls back in
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
 def test_reference_case_inputs_equal_fmi2(fmu_path, fmu3, case):
-    """The case's inputs from its initial state with its car: the whole case in CS, its first 10 s in ME."""
+    """The case's inputs from its initial state with its car: the whole case in CS (up to 1 s before the
+    refusal of a replay the FMU refuses part-way), its first 10 s in ME."""
     for fmi_type in ("CoSimulation", "ModelExchange"):
         args = fc.case_run_arguments(case)
+        if case.name in fc.REFUSED_REPLAYS:
+            args["stop_time"] = min(args["stop_time"], fc.REFUSED_REPLAYS[case.name] - 1.0)
         if fmi_type == "ModelExchange":
             args["stop_time"] = min(args["stop_time"], args["start_time"] + ME_WINDOW)
         r2, r3, diff = run_both(fmu_path, fmu3, fmi_type, **args)

@@ -6,6 +6,7 @@ runs the FMU refuses part-way (same stop index, same message).
 """
 from __future__ import annotations
 
+import fmu_compare as fc
 import numpy as np
 import pytest
 
@@ -59,7 +60,10 @@ def case_run(case):
 def test_c_replay_equals_fmpy_bit_for_bit(sim, cases, name, interpolate):
     grid, u, x0, p = case_run(cases[name])
     py, c, _ = both_paths(sim, grid, u, x0, p, interpolate=interpolate)
-    assert py.failure is None and len(c.time) == len(grid)
+    if name in fc.REFUSED_REPLAYS:   # the replay spins and the FMU refuses part-way: equal up to there
+        assert py.failure and "below minimum speed" in py.failure and len(c.time) < len(grid)
+    else:
+        assert py.failure is None and len(c.time) == len(grid)
     assert_bitwise_equal(py, c)
     assert np.all(np.isfinite(c.state()))
 

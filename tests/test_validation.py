@@ -18,6 +18,7 @@ import re
 import shutil
 from pathlib import Path
 
+import fmu_compare as fc
 import numpy as np
 import pytest
 
@@ -102,10 +103,7 @@ KNOWN_FAILURES: dict[tuple[str, str], frozenset[str] | str] = {
     ("chicane_050_ford_escort", "open_loop"): frozenset({"v_x"}),
     ("chicane_060_ford_escort", "open_loop"): frozenset({"v_x"}),
     ("chicane_070_ford_escort", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
-    ("chicane_080_ford_escort", "open_loop"): STOPPED,
-    ("chicane_090_ford_escort", "open_loop"): STOPPED,
     ("chicane_090_ford_escort", "closed_loop"): frozenset({"path_error"}),
-    ("chicane_100_ford_escort", "open_loop"): STOPPED,
     ("chicane_100_ford_escort", "closed_loop"): frozenset({"path_error"}),
     ("circle_r60_ford_escort", "open_loop"): frozenset({"v_y", "psi_dot"}),
     ("dlc_080_ford_escort", "open_loop"): frozenset({"psi_dot"}),
@@ -117,9 +115,9 @@ KNOWN_FAILURES: dict[tuple[str, str], frozenset[str] | str] = {
     ("chicane_070_vw_vanagon", "open_loop"): frozenset({"v_x"}),
     ("chicane_080_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y"}),
     ("chicane_090_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
-    ("chicane_100_vw_vanagon", "open_loop"): STOPPED,
     ("circle_r60_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
     ("handling_track_vw_vanagon", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
+    **{(name, "open_loop"): STOPPED for name in fc.REFUSED_REPLAYS},
 }
 
 
@@ -136,6 +134,7 @@ def test_fmu_within_the_case_thresholds(sim, name, mode):
     where = f"case {name} [{mode}]" + (f" ({c.failure})" if c.failure else "")
     if known == STOPPED:
         assert c.failure and "below minimum speed" in c.failure and "time_not_simulated" in failed, where
+        assert f"stopped at t = {fc.REFUSED_REPLAYS[name]:.2f} s" in c.failure, where
         return
     assert set(failed) == set(known), (f"{where}: failing signals {sorted(failed)}, known {sorted(known)}:\n  "
                                        + "\n  ".join(failed.values()))
