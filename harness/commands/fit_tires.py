@@ -4,21 +4,25 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from harness import tire_fit
+from harness.commands.common import FMU_HELP
+
+# harness.tire_fit.FITTED_DIR and PRESET_NAME (tests/test_cli_help.py checks they agree)
+FITTED_DIR = Path(__file__).resolve().parent.parent / "data" / "fitted"
+PRESET_NAME = "bmw320i"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fit-tires", help="fit the LT-CAR car (preset named after the car) to a commonroad MB reference",
                        description="Fits the LT-CAR tire coefficients to the commonroad tire of the reference car and "
                                    "writes the preset (the car's mass data, its driven axle, its name: ford_escort, "
-                                   "bmw320i, vw_vanagon, or a parameter file's name).")
+                                   f"{PRESET_NAME}, vw_vanagon, or a parameter file's name).")
     p.add_argument("--vehicle", default="2", metavar="1|2|3|FILE",
                    help="commonroad vehicle 1 (Ford Escort), 2 (BMW 320i, default), 3 (VW Vanagon), or a YAML/JSON "
                         "file with the fields of vehiclemodels.parameters_vehicle*")
-    p.add_argument("--fmu", default=None, help="FMU used to evaluate the LT-CAR tire (default build/ltcar.fmu)")
-    p.add_argument("--out-dir", default=str(tire_fit.FITTED_DIR),
+    p.add_argument("--fmu", default=None, help="FMU used to evaluate the LT-CAR tire: " + FMU_HELP)
+    p.add_argument("--out-dir", default=str(FITTED_DIR),
                    help="folder of the preset file and its plot (default harness/data/fitted)")
-    p.add_argument("--name", default=None, help="preset name (default: the car's, e.g. bmw320i)")
+    p.add_argument("--name", default=None, help=f"preset name (default: the car's, e.g. {PRESET_NAME})")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG of the curves")
     p.set_defaults(func=run)
 
@@ -26,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from harness import tire_fit
     from harness.reference.vehicles import load_vehicle
     vehicle = load_vehicle(args.vehicle)
     name = vehicle.name if args.name is None else args.name

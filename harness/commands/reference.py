@@ -5,8 +5,10 @@ import argparse
 import time
 from pathlib import Path
 
-from harness.crosscheck import REFERENCE_DIR
-from harness.manoeuvres import CASE_NAMES, validate_case_name
+# harness.crosscheck.REFERENCE_DIR and harness.manoeuvres.CASE_NAMES (tests/test_cli_help.py checks they agree)
+REFERENCE_DIR = Path("reference_data")
+CASE_NAMES = ("chicane_050", "chicane_060", "chicane_070", "chicane_080", "chicane_090", "chicane_100", "dlc_080",
+              "circle_r60", "handling_track")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -51,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         for name in CASE_NAMES:
             print(f"{case_name(name, vehicle.car):32s} {get_manoeuvre(case_name(name, vehicle.car), vehicle.car).title}")
         return 0
-    names = list(CASE_NAMES) if args.all else [split_case_name(validate_case_name(n))[0] for n in args.case]
+    names = list(CASE_NAMES) if args.all else [split_case_name(n)[0] for n in args.case]
     if not (0 < args.step <= 0.005):
         raise ValueError(f"--step must lie in (0, 0.005] s, got {args.step}")
     from harness.reference import generate_case
