@@ -47,6 +47,7 @@ def announce_validation(args: argparse.Namespace) -> None:
     from harness.crosscheck import check_fmu_variables, default_reference_dir, load_cases
     from harness.estimates import cosimulation_cost, cosimulation_plan
     from harness.fmi import FmuError, LoadedFmu, ParameterSet
+    from harness.case_manoeuvre import rebuild_manoeuvre
     from harness.validation import car_for
     root = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
     cases = load_cases(args.cases, root)
@@ -56,6 +57,7 @@ def announce_validation(args: argparse.Namespace) -> None:
     try:
         for case in cases:
             check_fmu_variables(fmu, case)
+            rebuild_manoeuvre(case)   # a stored manoeuvre or car that disagree with the code's: refused here
             car = car_for(case, args.car)
             try:
                 ParameterSet.from_mapping(fmu, dict(car.parameters))
