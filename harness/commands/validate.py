@@ -44,10 +44,10 @@ def announce_validation(args: argparse.Namespace) -> None:
     """Checks the inputs of the validation before it starts (the cases, the FMU, each case's car against
     the FMU's parameters), then says what the co-simulation will do and about how long it takes (from a
     short calibration run per mode)."""
+    from harness.case_manoeuvre import rebuild_manoeuvre
     from harness.crosscheck import check_fmu_variables, default_reference_dir, load_cases
     from harness.estimates import cosimulation_cost, cosimulation_plan
     from harness.fmi import FmuError, LoadedFmu, ParameterSet
-    from harness.case_manoeuvre import rebuild_manoeuvre
     from harness.validation import car_for
     root = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
     cases = load_cases(args.cases, root)
