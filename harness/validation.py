@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Sequence
 
+from harness.case_manoeuvre import check_car, rebuild_manoeuvre
 from harness.cosim import (
     DEFAULT_STEP,
     CoSimulator,
@@ -49,11 +50,16 @@ class ValidationRun:
 
 
 def car_for(case: Case, override: str | None = None) -> CarPreset:
+    """The LT-CAR parameters of a case: `override` (a preset name or file), else the case's thresholds.json
+    "car", which for a documented manoeuvre must be the car it was generated with (harness.case_manoeuvre)."""
     name = override or case.thresholds.car or DEFAULT_CAR
     try:
-        return resolve_car(name)
+        preset = resolve_car(name)
     except ValueError as exc:
         raise ValueError(f"case {case.name}: LT-CAR parameters {name!r}: {exc}") from None
+    if override is None:
+        check_car(case, preset)
+    return preset
 
 
 def fmu_identity(fmu: LoadedFmu) -> dict[str, object]:
@@ -78,6 +84,7 @@ def _simulate_all(fmu: LoadedFmu, cases: list[Case], modes: Sequence[str], step:
     from tqdm import tqdm
     for case in cases:
         check_fmu_variables(fmu, case)
+        rebuild_manoeuvre(case)   # refuses a case whose stored manoeuvre or car disagree with the code's
     run = ValidationRun(cases=cases)
     run.identity = fmu_identity(fmu)
     from harness.report import git_revision

@@ -44,6 +44,7 @@ def announce_validation(args: argparse.Namespace) -> None:
     """Checks the inputs of the validation before it starts (the cases, the FMU, each case's car against
     the FMU's parameters), then says what the co-simulation will do and about how long it takes (from a
     short calibration run per mode)."""
+    from harness.case_manoeuvre import rebuild_manoeuvre
     from harness.crosscheck import check_fmu_variables, default_reference_dir, load_cases
     from harness.estimates import cosimulation_cost, cosimulation_plan
     from harness.fmi import FmuError, LoadedFmu, ParameterSet
@@ -56,6 +57,7 @@ def announce_validation(args: argparse.Namespace) -> None:
     try:
         for case in cases:
             check_fmu_variables(fmu, case)
+            rebuild_manoeuvre(case)   # a stored manoeuvre or car that disagree with the code's: refused here
             car = car_for(case, args.car)
             try:
                 ParameterSet.from_mapping(fmu, dict(car.parameters))
