@@ -191,3 +191,26 @@ class FmiModel(DiscreteModel):
         except FMICallException:
             raise self._fail("evaluating outputs") from None
         return out
+
+    def output_jacobian(self, X: np.ndarray, U: np.ndarray, names: Sequence[str]) -> np.ndarray:
+        """d(named outputs)/d(states, inputs) at each (X[k], U[k]) from fmi2GetDirectionalDerivative:
+        (m, len(names), nx + nu)."""
+        missing = [n for n in names if n not in self._vr]
+        if missing:
+            raise FmuError(f"{self.path}: no variable(s) {missing}")
+        vrs = [self._vr[n] for n in names]
+        known = self._vr_x + self._vr_u
+        nz = self.nx + self.nu
+        out = np.empty((len(X), len(vrs), nz))
+        try:
+            for k in range(len(X)):
+                self._m.setContinuousStates((ctypes.c_double * self.nx)(*X[k]), self.nx)
+                if self.nu:
+                    self._m.setReal(self._vr_u, list(map(float, U[k])))
+                for j in range(nz):
+                    seed = [0.0] * nz
+                    seed[j] = 1.0
+                    out[k, :, j] = self._m.getDirectionalDerivative(vrs, known, seed)
+        except FMICallException:
+            raise self._fail("evaluating output derivatives") from None
+        return out

@@ -1,0 +1,273 @@
+"""Calibration of LT-CAR parameters from traces alone: weighted least squares on the open-loop
+co-simulated signals of several cases, Levenberg-Marquardt within bounds, sensitivities from the FMU
+(harness.calibration.sensitivity), cases run through an executor (harness.calibration.sweep).
+
+Residual of case c, signal s, sample k: r = w_cs (y_model - y_data), w_cs = 1 / mean_k |y_data| (signals
+of different units and sizes weigh alike; a signal whose data are all ~0 gets weight 1 / max(mean, floor)).
+Cost J = sum r^2 / (number of residuals). Parameters are solved for in units of their start values
+(theta = p / p_start), which is also how the intervals are first computed.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, CaseData, CaseResponse, respond
+from harness.calibration.solver import CalibrationError, Confidence, LmResult, confidence, determined, levenberg_marquardt
+from harness.calibration.sweep import SerialExecutor, run_all
+from harness.fmi import STATE_NAMES, LoadedFmu
+
+DEFAULT_SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
+SIGNAL_FLOORS = {"v_x": 0.1, "v_y": 0.01, "psi_dot": 0.001, "load_front": 10.0, "load_rear": 10.0,
+                 "x": 0.1, "y": 0.1, "psi": 0.001}
+# parameters a calibration must not touch: solver settings, switches and the gravity constant
+NOT_CALIBRATED = ("g", "v_min", "det_tolerance", "cs_rel_tol", "cs_max_step", "variant", "loss_function_form")
+
+
+def case_data(case, step: float = 0.01, start: float | None = None, stop: float | None = None) -> CaseData:
+    """A reference case (harness.crosscheck.Case) as measured traces: the reference sampled on the
+    communication grid, its inputs there, its state at the window's start."""
+    from harness.cosim import communication_grid, resample_inputs
+    t0 = case.start_time if start is None else max(start, case.start_time)
+    t1 = case.stop_time if stop is None else min(stop, case.stop_time)
+    grid = communication_grid(t0, t1, step)
+    ref = case.reference
+    data = {n: np.interp(grid, ref.time, ref[n]) for n in ref.columns if n != "time"}
+    x0 = np.array([float(np.interp(t0, ref.time, ref[n])) for n in STATE_NAMES])
+    return CaseData(case.name, grid, resample_inputs(case.inputs, grid), x0, data,
+                    {"directory": str(case.directory), "window": [float(t0), float(t1)]})
+
+
+def weights_for(case: CaseData, signals: Sequence[str]) -> np.ndarray:
+    """1 / mean|data| per signal (floored)."""
+    return np.array([1.0 / max(float(np.mean(np.abs(case.data[s]))), SIGNAL_FLOORS.get(s, 1e-6)) for s in signals])
+
+
+def parse_bounds(texts: Sequence[str] | None) -> dict[str, tuple[float, float]]:
+    """NAME=LO:HI items."""
+    out: dict[str, tuple[float, float]] = {}
+    for text in texts or ():
+        name, sep, rng = text.partition("=")
+        lo, sep2, hi = rng.partition(":")
+        try:
+            if not (sep and sep2):
+                raise ValueError
+            pair = (float(lo), float(hi))
+        except ValueError:
+            raise CalibrationError(f"--bounds {text!r}: expected NAME=LO:HI, e.g. I_zz=1000:3000") from None
+        if not (math.isfinite(pair[0]) and math.isfinite(pair[1]) and pair[0] < pair[1]):
+            raise CalibrationError(f"--bounds {text!r}: need finite LO < HI")
+        out[name.strip()] = pair
+    return out
+
+
+@dataclass
+class CalibrationProblem:
+    fmu: str
+    cases: list[CaseData]
+    base: dict[str, float]                    # the car's parameters (start values of the calibrated ones)
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    signals: tuple[str, ...] = DEFAULT_SIGNALS
+    weights: dict[str, np.ndarray] = field(default_factory=dict)   # case name -> per-signal weights
+    substeps: int = DEFAULT_SUBSTEPS
+    sensitivity_substeps: int | None = None
+    simulations: int = 0
+    sensitivity_runs: int = 0
+    last_failures: list[str] = field(default_factory=list)
+
+    @property
+    def start(self) -> np.ndarray:
+        return np.array([self.base[n] for n in self.names])
+
+    def parameters(self, values: np.ndarray) -> dict[str, float]:
+        return {**self.base, **{n: float(v) for n, v in zip(self.names, values)}}
+
+    def responses(self, values: np.ndarray, executor=None, sensitivities: bool = True) -> list[CaseResponse]:
+        task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
+                                 sensitivities, self.substeps, self.sensitivity_substeps)
+        out = run_all(executor or SerialExecutor(), task, self.cases)
+        self.simulations += len(self.cases)
+        self.sensitivity_runs += len(self.cases) if sensitivities else 0
+        return out
+
+    def residuals(self, responses: Sequence[CaseResponse], values: np.ndarray | None = None):
+        """(r, J in units of the parameters) or None if a case failed."""
+        rs, Js = [], []
+        self.last_failures = [r.failure for r in responses if r.failure]
+        if self.last_failures:
+            return None
+        for case, resp in zip(self.cases, responses):
+            w = self.weights[case.name]
+            d = np.column_stack([case.data[s] for s in self.signals])
+            rs.append(((resp.y - d) * w).ravel())
+            if resp.dy_dp is not None:
+                Js.append((resp.dy_dp * w[None, :, None]).reshape(-1, len(self.names)))
+        r = np.concatenate(rs)
+        if not np.all(np.isfinite(r)):
+            self.last_failures = ["non-finite model output"]
+            return None
+        return r, (np.concatenate(Js) if Js else None)
+
+
+def _case_task(fmu, parameters, names, signals, sensitivities, substeps, sensitivity_substeps, case):
+    return respond(fmu, parameters, names, case, signals, sensitivities=sensitivities, substeps=substeps,
+                   sensitivity_substeps=sensitivity_substeps)
+
+
+def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[str, float], names: Sequence[str],
+                  bounds: Mapping[str, tuple[float, float]] | None = None, signals: Sequence[str] = DEFAULT_SIGNALS,
+                  start: Mapping[str, float] | None = None, default_bounds: tuple[float, float] = (0.5, 1.5),
+                  substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None) -> CalibrationProblem:
+    """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value."""
+    names = tuple(names)
+    if not cases:
+        raise CalibrationError("no case to calibrate on (give --cases NAME ...)")
+    if not names:
+        raise CalibrationError("no parameter to calibrate (give --parameters NAME ...)")
+    if len(set(names)) != len(names):
+        raise CalibrationError(f"parameters named twice: {list(names)}")
+    loaded = LoadedFmu.load(fmu)
+    try:
+        tunable = {v.name for v in loaded.model_description.modelVariables
+                   if v.causality == "parameter" and v.type == "Real"}
+    finally:
+        loaded.cleanup()
+    unknown = [n for n in names if n not in tunable or n in NOT_CALIBRATED]
+    if unknown:
+        choices = sorted(tunable - set(NOT_CALIBRATED))
+        raise CalibrationError(f"unknown or non-calibratable parameter(s) {unknown}; the FMU's real parameters are "
+                               f"{', '.join(choices)}")
+    base = {k: float(v) for k, v in car_parameters.items()}
+    for n, v in (start or {}).items():
+        base[n] = float(v)
+    missing = [n for n in names if n not in base]
+    if missing:
+        raise CalibrationError(f"the car gives no start value for {missing}")
+    bounds = dict(bounds or {})
+    extra = [n for n in bounds if n not in names]
+    if extra:
+        raise CalibrationError(f"--bounds for {extra}, which are not calibrated (--parameters {' '.join(names)})")
+    lower, upper = [], []
+    for n in names:
+        p0 = base[n]
+        lo, hi = bounds.get(n, tuple(sorted((default_bounds[0] * p0, default_bounds[1] * p0))))
+        if not lo <= p0 <= hi:
+            raise CalibrationError(f"bounds of {n} [{lo:g}, {hi:g}] do not contain its start value {p0:g}")
+        if lo == hi:
+            raise CalibrationError(f"bounds of {n} are empty ([{lo:g}, {hi:g}]); a start value 0 needs --bounds")
+        lower.append(lo)
+        upper.append(hi)
+    signals = tuple(signals)
+    for c in cases:
+        absent = [s for s in signals if s not in c.data]
+        if absent:
+            raise CalibrationError(f"case {c.name}: no measured {absent} (it has {sorted(c.data)})")
+    names_seen = [c.name for c in cases]
+    if len(set(names_seen)) != len(names_seen):
+        raise CalibrationError(f"cases named twice: {names_seen}")
+    weights = {c.name: weights_for(c, signals) for c in cases}
+    if substeps < 1 or (sensitivity_substeps is not None and (sensitivity_substeps < 1 or substeps % sensitivity_substeps)):
+        raise CalibrationError(f"substeps {substeps} must be >= 1 and a multiple of the sensitivity substeps "
+                               f"{sensitivity_substeps}")
+    return CalibrationProblem(fmu, list(cases), base, names, np.array(lower), np.array(upper), signals, weights,
+                              substeps, sensitivity_substeps)
+
+
+@dataclass
+class ParameterEstimate:
+    name: str
+    start: float
+    value: float
+    lower_bound: float
+    upper_bound: float
+    ci_low: float
+    ci_high: float
+    std: float
+    undetermined: str      # '' when determined, else why not
+
+    @property
+    def at_bound(self) -> bool:
+        tol = 1e-9 * max(1.0, abs(self.value))
+        return abs(self.value - self.lower_bound) <= tol or abs(self.value - self.upper_bound) <= tol
+
+
+@dataclass
+class CalibrationResult:
+    problem: CalibrationProblem
+    lm: LmResult
+    estimates: list[ParameterEstimate]
+    correlation: np.ndarray
+    conf: Confidence
+    elapsed: float
+    per_case: list[dict[str, object]]      # residual statistics per case and signal
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        return {e.name: e.value for e in self.estimates}
+
+    @property
+    def cost(self) -> float:
+        return self.lm.cost
+
+
+def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 50,
+              xtol: float = 1e-10, ftol: float = 1e-14) -> CalibrationResult:
+    started = _time.perf_counter()
+    scale = problem.start.copy()
+    scale[scale == 0] = 1.0
+
+    def evaluate(theta, with_jacobian):
+        resp = problem.responses(theta * scale, executor, sensitivities=with_jacobian)
+        out = problem.residuals(resp)
+        if out is None:
+            return None
+        r, J = out
+        return r, (J * scale[None, :] if J is not None else None)
+
+    def refusal():
+        return "; ".join(problem.last_failures)
+
+    lo, hi = problem.lower / scale, problem.upper / scale
+    lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+    lm = levenberg_marquardt(evaluate, problem.start / scale, lo, hi, max_iterations=max_iterations,
+                             xtol=xtol, ftol=ftol, refusal=refusal)
+    conf = confidence(lm.residuals, lm.jacobian)
+    values = lm.theta * scale
+    why = determined(_in_units(conf, scale), values)
+    estimates = []
+    for i, n in enumerate(problem.names):
+        hw = conf.half_width[i] * abs(scale[i])
+        estimates.append(ParameterEstimate(n, float(problem.start[i]), float(values[i]), float(problem.lower[i]),
+                                           float(problem.upper[i]), float(values[i] - hw), float(values[i] + hw),
+                                           float(conf.std[i] * abs(scale[i])), why[i]))
+    per_case = residual_table(problem, lm.residuals)
+    return CalibrationResult(problem, lm, estimates, conf.correlation, conf, _time.perf_counter() - started, per_case)
+
+
+def _in_units(conf: Confidence, scale: np.ndarray) -> Confidence:
+    s = np.abs(scale)
+    return Confidence(conf.std * s, conf.half_width * s, conf.correlation, conf.sigma2, conf.dof, conf.singular)
+
+
+def residual_table(problem: CalibrationProblem, r: np.ndarray) -> list[dict[str, object]]:
+    """RMS and max of the (unweighted) error per case and signal at the optimum, and the weighted cost."""
+    rows = []
+    k = 0
+    ns = len(problem.signals)
+    for c in problem.cases:
+        n = len(c.time) * ns
+        rc = r[k:k + n].reshape(len(c.time), ns)
+        k += n
+        w = problem.weights[c.name]
+        for j, s in enumerate(problem.signals):
+            e = rc[:, j] / w[j]
+            rows.append({"case": c.name, "signal": s, "weight": float(w[j]), "rms": float(np.sqrt(np.mean(e ** 2))),
+                         "max": float(np.max(np.abs(e))), "weighted_cost": float(np.mean(rc[:, j] ** 2))})
+    return rows

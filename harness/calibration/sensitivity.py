@@ -1,0 +1,210 @@
+"""One case of a calibration: the FMU's open-loop response to the measured inputs and its sensitivities
+with respect to the calibrated parameters, along the trajectory.
+
+The model is the FMU's Model Exchange right-hand side f(x, u; p), discretized by classical RK4
+(harness.pronto.FmiModel, C kernels) with `substeps` steps per communication interval and the measured
+inputs held over each interval (zero-order hold, as harness.cosim.simulate_cosimulation replays them).
+
+Forward sensitivities S_j = dx_j/dp of the discrete trajectory x_{j+1} = F(x_j, u_j; p):
+
+    S_{j+1} = F_x(x_j, u_j) S_j + F_p(x_j, u_j),   S_0 = 0 (the initial state is measured)
+
+- F_x is exact: the chain rule through the four RK4 stages with fmi2GetDirectionalDerivative of f with
+  respect to the states (pk_linearize), so it is the derivative of the very map that is iterated.
+- F_p is a central difference of the one-step map in p (two extra FmiModel instances per parameter, each
+  evaluated on the whole grid in one C call, pk_step_all). FMI 2.0 defines directional derivatives only
+  with respect to states and inputs (the "known" variables), not parameters, so there is nothing exact to
+  call; a difference of one RK4 step (not of a whole simulation) has truncation error O(dp^2) of a smooth
+  function evaluated at the same point, with no error that accumulates along the trajectory.
+
+Outputs y = g(x, u; p) that are not states (the axle loads) get dy/dp = g_x S + g_p: g_x exact from
+fmi2GetDirectionalDerivative of the output, g_p a central difference of g in p at the same (x, u).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from harness.fmi import INPUT_NAMES, STATE_NAMES, FmuError, LoadedFmu
+
+DEFAULT_SUBSTEPS = 8
+FD_REL_STEP = 1e-5  # central differences in p: truncation ~ (1e-5)^2, rounding ~ 1e-16 / 1e-5
+
+
+@dataclass(frozen=True)
+class CaseData:
+    """The measured traces of one case (or a window of it) as the calibration sees them."""
+
+    name: str
+    time: np.ndarray                 # communication points (the samples compared)
+    inputs: np.ndarray               # (len(time), 3) delta, kappa_front, kappa_rear, held over each interval
+    x0: np.ndarray                   # measured state at time[0]
+    data: dict[str, np.ndarray]      # measured signal name -> (len(time),)
+    provenance: dict[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.time)
+        if n < 2 or np.any(np.diff(self.time) <= 0):
+            raise ValueError(f"case {self.name}: time must be a strictly increasing grid of at least two points")
+        if self.inputs.shape != (n, 3):
+            raise ValueError(f"case {self.name}: inputs must have shape ({n}, 3), got {self.inputs.shape}")
+        for s, v in self.data.items():
+            if v.shape != (n,):
+                raise ValueError(f"case {self.name}: signal {s} has {v.shape}, expected ({n},)")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"case {self.name}: signal {s} has non-finite samples")
+
+    def window(self, start: float, stop: float) -> "CaseData":
+        keep = (self.time >= start - 1e-9) & (self.time <= stop + 1e-9)
+        if keep.sum() < 2:
+            raise ValueError(f"case {self.name}: window [{start}, {stop}] holds fewer than two samples")
+        i0 = int(np.argmax(keep))
+        # the measured state at the window's start (the states are all measured in a reference case)
+        x0 = self.x0 if i0 == 0 else np.array([self.data[n][i0] for n in STATE_NAMES])
+        return CaseData(self.name, self.time[keep], self.inputs[keep], x0,
+                        {k: v[keep] for k, v in self.data.items()}, dict(self.provenance))
+
+
+@dataclass
+class CaseResponse:
+    """The model's signals at the case's samples and, when asked, their sensitivities."""
+
+    name: str
+    signals: tuple[str, ...]
+    y: np.ndarray | None                  # (n, len(signals)); None when the FMU refused
+    dy_dp: np.ndarray | None = None       # (n, len(signals), len(parameters))
+    failure: str | None = None            # the FMU's refusal (this trial's parameters), or None
+    evaluations: int = 0                  # whole-grid RK4 passes (1 simulation + 2 per parameter for F_p)
+
+
+_FMU_CACHE: dict[str, LoadedFmu] = {}
+
+
+def _loaded(fmu: str) -> LoadedFmu:
+    """The FMU unpacked once per process (each Dask worker or pool process keeps its own)."""
+    key = os.path.abspath(fmu)
+    if key not in _FMU_CACHE:
+        _FMU_CACHE[key] = LoadedFmu.load(key)
+    return _FMU_CACHE[key]
+
+
+def _model(fmu: LoadedFmu, parameters: Mapping[str, float]):
+    from harness.pronto.fmi_model import FmiModel
+    return FmiModel(fmu, parameters, states=STATE_NAMES, inputs=INPUT_NAMES)
+
+
+def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[np.ndarray, np.ndarray]:
+    """RK4 step lengths and inputs: each communication interval cut into `substeps` equal steps, its
+    input held."""
+    h = np.repeat(np.diff(time) / substeps, substeps)
+    U = np.repeat(inputs[:-1], substeps, axis=0)
+    return np.ascontiguousarray(h), np.ascontiguousarray(U)
+
+
+def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], case: CaseData,
+            signals: Sequence[str], sensitivities: bool = True, substeps: int = DEFAULT_SUBSTEPS,
+            rel_step: float = FD_REL_STEP, sensitivity_substeps: int | None = None) -> CaseResponse:
+    """The response of one case for one parameter set (a picklable task for an executor).
+
+    A parameter set the FMU refuses (at initialization or anywhere along the trajectory) gives a
+    CaseResponse with `failure` set, never an exception: it costs the trial, not the calibration.
+
+    sensitivity_substeps (a divisor of substeps, default substeps): the RK4 steps per communication
+    interval of the map whose sensitivities are propagated. Equal to substeps, they are the exact
+    derivatives (up to the F_p differences) of the simulated trajectory; fewer give the derivatives of a
+    coarser RK4 map linearized along the same fine trajectory: cheaper, and accurate to that coarser
+    map's truncation error, which changes a Gauss-Newton step's direction, not the optimum (the residuals
+    stay those of the fine map)."""
+    from harness.fmi import ModelEvaluationError
+    loaded = _loaded(fmu)
+    signals = tuple(signals)
+    names = tuple(names)
+    try:
+        return _respond(loaded, dict(parameters), names, case, signals, sensitivities, substeps, rel_step,
+                        sensitivity_substeps or substeps)
+    except ModelEvaluationError as exc:
+        return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {exc}")
+    except FmuError as exc:  # e.g. a parameter outside the FMU's range, refused at initialization
+        return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {exc}")
+
+
+def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, ...], case: CaseData,
+             signals: tuple[str, ...], sensitivities: bool, substeps: int, rel_step: float,
+             sens_substeps: int) -> CaseResponse:
+    if substeps < 1 or sens_substeps < 1 or substeps % sens_substeps:
+        raise ValueError(f"sensitivity substeps {sens_substeps} must divide the substeps {substeps}")
+    nx = len(STATE_NAMES)
+    h, U = substep_grid(case.time, case.inputs, substeps)
+    model = _model(loaded, parameters)
+    evaluations = 1
+    try:
+        n = len(h)
+        X = _rollout(model, h, case.x0, U)
+        Xc = X[::substeps]                     # the communication points
+        Uc = case.inputs                       # the inputs set at each point (as the CS master sets them)
+        state_idx = {s: STATE_NAMES.index(s) for s in signals if s in STATE_NAMES}
+        out_names = [s for s in signals if s not in STATE_NAMES]
+        Yo = model.outputs(Xc, Uc, out_names) if out_names else np.zeros((len(Xc), 0))
+        y = np.column_stack([Xc[:, state_idx[s]] if s in state_idx else Yo[:, out_names.index(s)]
+                             for s in signals])
+        if not sensitivities or not names:
+            return CaseResponse(case.name, signals, y, None, evaluations=evaluations)
+        stride = substeps // sens_substeps
+        if stride > 1:   # the coarser map, along the fine trajectory
+            h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
+                       np.ascontiguousarray(U[::stride]))
+            n = len(h)
+        _, Fz = model.linearize(h, X[:-1], U)  # exact one-step Jacobians [F_x F_u]
+        Fx = Fz[:, :, :nx]
+        Gx = model.output_jacobian(Xc, Uc, out_names)[:, :, :nx] if out_names else None
+        npar = len(names)
+        Fp = np.empty((n, nx, npar))
+        Gp = np.empty((len(Xc), len(out_names), npar))
+        for i, name in enumerate(names):
+            p0 = float(parameters[name])
+            dp = rel_step * max(abs(p0), 1e-8)
+            plus, minus = _model(loaded, {**parameters, name: p0 + dp}), _model(loaded, {**parameters, name: p0 - dp})
+            try:
+                Fp[:, :, i] = (plus.step_all(h, X[:-1], U) - minus.step_all(h, X[:-1], U)) / (2 * dp)
+                if out_names:
+                    Gp[:, :, i] = (plus.outputs(Xc, Uc, out_names) - minus.outputs(Xc, Uc, out_names)) / (2 * dp)
+            finally:
+                plus.close()
+                minus.close()
+            evaluations += 2
+        S = _forward_sensitivities(Fx, Fp)[::sens_substeps]    # (n_c, nx, npar)
+        dy = np.empty((len(Xc), len(signals), npar))
+        for j, s in enumerate(signals):
+            if s in state_idx:
+                dy[:, j, :] = S[:, state_idx[s], :]
+            else:
+                o = out_names.index(s)
+                dy[:, j, :] = np.einsum("kx,kxp->kp", Gx[:, o, :], S) + Gp[:, o, :]
+        return CaseResponse(case.name, signals, y, dy, evaluations=evaluations)
+    finally:
+        model.close()
+
+
+def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """x_{j+1} = F(x_j, u_j), sequentially in C (PRONTO's projection with zero feedback gain)."""
+    n, nx, nu = len(h), len(x0), U.shape[1]
+    X, _ = model.project(h, np.asarray(x0, float), np.zeros((n, nx)), U, np.zeros((n, nu, nx)))
+    return X
+
+
+def _forward_sensitivities(Fx: np.ndarray, Fp: np.ndarray) -> np.ndarray:
+    """S_{j+1} = F_x,j S_j + F_p,j from S_0 = 0 (discrete forward sensitivity equations)."""
+    n, nx, npar = Fp.shape
+    S = np.zeros((n + 1, nx, npar))
+    for j in range(n):
+        S[j + 1] = Fx[j] @ S[j] + Fp[j]
+    return S
+
+
+def relative_mismatch(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a - b| / max(|b|, 1) over the samples (the discrete model against a CS trace)."""
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1.0))) if a.size else math.nan
