@@ -19,6 +19,7 @@ COMMAND_MODULES: list[str] = [
     "harness.commands.reference",
     "harness.commands.fit_tires",
     "harness.commands.import_trace",
+    "harness.commands.calibrate",
 ]
 
 

@@ -207,6 +207,7 @@ class CalibrationResult:
     conf: Confidence
     elapsed: float
     per_case: list[dict[str, object]]      # residual statistics per case and signal
+    holdout: tuple | None = None           # (validation with the start car, with the calibrated car)
 
     @property
     def parameters(self) -> dict[str, float]:

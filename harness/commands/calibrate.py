@@ -1,0 +1,83 @@
+"""`calibrate`: identify LT-CAR parameters from traces alone (harness.calibration), validate on held-out
+cases, write car.json (usable as --car), parameters.csv, correlation.csv, residuals.csv, report.html.
+
+    .venv/bin/python -m harness calibrate --cases A B --holdout C --parameters b_y_front I_zz --out DIR
+
+Exit status 0 when the calibration ran, 2 on bad input.
+"""
+from __future__ import annotations
+
+import argparse
+
+from harness.calibration.problem import DEFAULT_SIGNALS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("calibrate", help="identify LT-CAR parameters from traces (open-loop weighted least squares, "
+                                         "Levenberg-Marquardt with FMU sensitivities); held-out validation")
+    p.add_argument("--cases", nargs="+", required=True, metavar="CASE",
+                   help="cases to fit (names under the reference folder, or case folders)")
+    p.add_argument("--holdout", nargs="*", default=[], metavar="CASE", help="cases to validate the result on")
+    p.add_argument("--parameters", nargs="+", required=True, metavar="NAME", help="FMU parameters to calibrate")
+    p.add_argument("--car", default="bmw320i", help="start parameters: preset name or JSON file (default bmw320i)")
+    p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI",
+                   help="bounds of a parameter (default 0.5 to 1.5 times its start value)")
+    p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE", help="start values other than the car's")
+    p.add_argument("--signals", nargs="+", default=list(DEFAULT_SIGNALS), help="fitted signals (default: %(default)s)")
+    p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
+                   help="fit only this time window of each case [s]")
+    p.add_argument("--substeps", type=int, default=8, help="RK4 steps per communication interval (default 8)")
+    p.add_argument("--max-iterations", type=int, default=50)
+    p.add_argument("--fmu", default=None, help="FMU (default build/ltcar.fmu, or $LTCAR_FMU)")
+    p.add_argument("--reference-dir", default=None, help="folder of the cases (default reference_data/)")
+    p.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
+                   help="run the per-case simulations on Dask: a LocalCluster started here, or a scheduler")
+    p.add_argument("--workers", type=int, default=1,
+                   help="worker processes (without --dask: 1 = this process, the default)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=run)
+
+
+def _pairs(items, what):
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"{what} {item!r}: expected NAME=VALUE") from None
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from harness.calibration import build_problem, calibrate, case_data, parse_bounds
+    from harness.calibration.outputs import print_table, write_outputs
+    from harness.calibration.sweep import make_executor
+    from harness.crosscheck import load_cases
+    from harness.fmi import default_fmu_path
+    from harness.presets import resolve_car
+    overlap = set(args.cases) & set(args.holdout)
+    if overlap:
+        raise ValueError(f"case(s) {sorted(overlap)} both fitted and held out")
+    car = resolve_car(args.car)
+    fmu = str(args.fmu or default_fmu_path())
+    load_cases(args.holdout, args.reference_dir) if args.holdout else None   # bad names fail before the fit
+    start, stop = args.window or (None, None)
+    cases = [case_data(c, start=start, stop=stop) for c in load_cases(args.cases, args.reference_dir)]
+    problem = build_problem(fmu, cases, car.parameters, args.parameters, parse_bounds(args.bounds),
+                            signals=args.signals, start=_pairs(args.start, "--start"), substeps=args.substeps)
+    executor = make_executor(args.dask, args.workers)
+    try:
+        result = calibrate(problem, executor, max_iterations=args.max_iterations)
+    finally:
+        executor.close()
+    print_table(result)
+    files = write_outputs(result, car, args.out, args.holdout, args.reference_dir, car_source=args.car)
+    if result.holdout:
+        from harness.validation import print_summary
+        print("held-out cases, calibrated car:")
+        print_summary(result.holdout[1])
+    print("wrote " + ", ".join(str(p) for p in files.values()))
+    return 0
