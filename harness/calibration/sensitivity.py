@@ -12,10 +12,12 @@ Forward sensitivities S_j = dx_j/dp of the discrete trajectory x_{j+1} = F(x_j, 
 - F_x is exact: the chain rule through the four RK4 stages with fmi2GetDirectionalDerivative of f with
   respect to the states (pk_linearize), so it is the derivative of the very map that is iterated.
 - F_p is a central difference of the one-step map in p (two extra FmiModel instances per parameter, each
-  evaluated on the whole grid in one C call, pk_step_all). FMI 2.0 defines directional derivatives only
-  with respect to states and inputs (the "known" variables), not parameters, so there is nothing exact to
-  call; a difference of one RK4 step (not of a whole simulation) has truncation error O(dp^2) of a smooth
-  function evaluated at the same point, with no error that accumulates along the trajectory.
+  evaluated on the whole grid in one C call, pk_increment_all: the RK4 increment F - x, summed without
+  adding x, so that the difference keeps its digits instead of rounding to the size of the state). FMI
+  2.0 defines directional derivatives only with respect to states and inputs (the "known" variables),
+  not parameters, so there is nothing exact to call; a difference of one RK4 step (not of a whole
+  simulation) has truncation error O(dp^2) of a smooth function evaluated at the same point, with no
+  error that accumulates along the trajectory.
 
 Outputs y = g(x, u; p) that are not states (the axle loads) get dy/dp = g_x S + g_p: g_x exact from
 fmi2GetDirectionalDerivative of the output, g_p a central difference of g in p at the same (x, u).
@@ -169,7 +171,7 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
             dp = rel_step * max(abs(p0), 1e-8)
             plus, minus = _model(loaded, {**parameters, name: p0 + dp}), _model(loaded, {**parameters, name: p0 - dp})
             try:
-                Fp[:, :, i] = (plus.step_all(h, X[:-1], U) - minus.step_all(h, X[:-1], U)) / (2 * dp)
+                Fp[:, :, i] = (plus.increment_all(h, X[:-1], U) - minus.increment_all(h, X[:-1], U)) / (2 * dp)
                 if out_names:
                     Gp[:, :, i] = (plus.outputs(Xc, Uc, out_names) - minus.outputs(Xc, Uc, out_names)) / (2 * dp)
             finally:

@@ -136,6 +136,20 @@ int pk_step_all(const pk_ctx *c, int n, const double *h, const double *X, const 
     return 0;
 }
 
+/* D[k] = F(X[k], U[k]; h[k]) - X[k], summed without adding X[k] (no rounding to the size of the
+ * state: differences of D in a parameter keep their digits), k < n */
+int pk_increment_all(const pk_ctx *c, int n, const double *h, const double *X, const double *U, double *D)
+{
+    int nx = c->nx;
+    double xs[4 * PK_MAX], ks[4 * PK_MAX], xn[PK_MAX];
+    for (int k = 0; k < n; k++) {
+        if (rk4_step(c, X + k * nx, U + k * c->nu, h[k], xn, xs, ks)) return 1 + k;
+        for (int i = 0; i < nx; i++)
+            D[k * nx + i] = h[k] / 6.0 * (ks[i] + 2.0 * ks[nx + i] + 2.0 * ks[2 * nx + i] + ks[3 * nx + i]);
+    }
+    return 0;
+}
+
 /* Fz[k] (nx x nz) and Xn[k] along the grid, k < n */
 int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const double *U, double *Xn, double *Fz)
 {

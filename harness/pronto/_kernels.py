@@ -31,6 +31,7 @@ class PkCtx(ctypes.Structure):
 
 _SIGNATURES = {
     "pk_step_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),
+    "pk_increment_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),
     "pk_linearize": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P], c_int),
     "pk_weighted_hessians": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, c_double, c_int, P], c_int),
     "pk_project": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),

@@ -143,6 +143,14 @@ class FmiModel(DiscreteModel):
                     "RK4 step")
         return Xn
 
+    def increment_all(self, h, X, U):
+        """F(X[k], U[k]) - X[k], without rounding to the size of X (for differences in a parameter)."""
+        h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
+        D = np.empty_like(X)
+        self._check(self._lib.pk_increment_all(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U), ptr(D)),
+                    "RK4 step")
+        return D
+
     def linearize(self, h, X, U):
         h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
         Xn = np.empty_like(X)

@@ -1,0 +1,235 @@
+"""Calibration from traces alone (harness.calibration): on traces the FMU made itself with known
+parameters it recovers them; its sensitivities are those of whole simulations; refused trials cost the
+trial; bad input is refused clearly; Dask and worker processes give the serial results, also when a
+worker dies in the middle of a sweep. Short windows of dlc_080 and two or three parameters keep it fast."""
+from __future__ import annotations
+
+import functools
+import os
+
+import numpy as np
+import pytest
+
+from harness.calibration import CalibrationError, CaseData, build_problem, calibrate, case_data, parse_bounds, respond
+from harness.calibration.solver import levenberg_marquardt
+from harness.calibration.sweep import DaskExecutor, ResilientProcessExecutor, SerialExecutor, run_all
+from harness.cosim import CoSimulator
+from harness.crosscheck import load_cases
+from harness.presets import resolve_car
+
+SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
+TRUE_FACTORS = {"b_y_front": 1.1, "I_zz": 0.9, "d_y_rear": 0.95}
+
+
+@pytest.fixture(scope="module")
+def car():
+    return dict(resolve_car("bmw320i").parameters)
+
+
+@pytest.fixture(scope="module")
+def window():
+    """dlc_080 from its start through the first lane change (the car steers from ~1 s on)."""
+    return case_data(load_cases(["dlc_080"])[0]).window(0.0, 3.0)
+
+
+def fmu_traces(fmu_path, window: CaseData, parameters, name="fmu_made") -> CaseData:
+    """The FMU's own Co-Simulation result (inputs held, a tight internal tolerance) as measured data."""
+    with CoSimulator(fmu_path) as sim:
+        tr = sim.open_loop(window.time, window.inputs, window.x0, {**parameters, "cs_rel_tol": 1e-12},
+                           interpolate=False)
+    assert tr.failure is None
+    return CaseData(name, window.time, window.inputs, window.x0, {s: tr.signals[s] for s in SIGNALS})
+
+
+@pytest.fixture(scope="module")
+def truth(car):
+    return {**car, **{n: car[n] * f for n, f in TRUE_FACTORS.items()}}
+
+
+@pytest.fixture(scope="module")
+def made(fmu_path, window, truth):
+    return fmu_traces(fmu_path, window, truth)
+
+
+def test_discrete_model_matches_the_cosimulation(fmu_path, window, truth, made):
+    r = respond(str(fmu_path), truth, [], made, SIGNALS, sensitivities=False)
+    assert r.failure is None
+    d = np.column_stack([made.data[s] for s in SIGNALS])
+    rel = np.max(np.abs(r.y - d) / np.maximum(np.abs(d), 1.0))
+    assert rel < 1e-9, rel
+
+
+def test_recovers_perturbed_parameters_without_noise(fmu_path, car, truth, made):
+    names = list(TRUE_FACTORS)
+    problem = build_problem(str(fmu_path), [made], car, names)
+    result = calibrate(problem)
+    for e in result.estimates:
+        assert abs(e.value / truth[e.name] - 1) < 1e-6, (e.name, e.value, truth[e.name])
+    assert result.cost < 1e-16
+    assert result.lm.iterations < 15
+
+
+def test_recovers_within_its_intervals_with_noise(fmu_path, car, truth, made):
+    rng = np.random.default_rng(20261215)
+    noisy = CaseData("noisy", made.time, made.inputs, made.x0,
+                     {s: v + 0.02 * np.mean(np.abs(v)) * rng.standard_normal(len(v)) for s, v in made.data.items()})
+    names = list(TRUE_FACTORS)
+    result = calibrate(build_problem(str(fmu_path), [noisy], car, names))
+    for e in result.estimates:
+        assert e.ci_low <= truth[e.name] <= e.ci_high, (e.name, e.ci_low, truth[e.name], e.ci_high)
+        assert e.ci_high - e.ci_low < 0.2 * truth[e.name]   # noise widens the interval, the data still decide
+        assert not e.undetermined
+    assert result.estimates[0].ci_high - result.estimates[0].ci_low > 1e-6 * truth["b_y_front"]
+
+
+def test_sensitivities_equal_differences_of_whole_simulations(fmu_path, car, made):
+    names = ["b_y_front", "I_zz"]
+    r = respond(str(fmu_path), car, names, made, SIGNALS)
+    scale = np.max(np.abs(r.dy_dp), axis=0)   # per signal and parameter
+    fd = {}
+    for rel in (1e-3, 1e-4):
+        fd[rel] = np.empty_like(r.dy_dp)
+        for i, n in enumerate(names):
+            dp = rel * car[n]
+            plus = respond(str(fmu_path), {**car, n: car[n] + dp}, [], made, SIGNALS, sensitivities=False)
+            minus = respond(str(fmu_path), {**car, n: car[n] - dp}, [], made, SIGNALS, sensitivities=False)
+            fd[rel][:, :, i] = (plus.y - minus.y) / (2 * dp)
+    # the differences' own error, estimated by the change between the two steps, bounds the gap
+    own = np.max(np.abs(fd[1e-3] - fd[1e-4]), axis=0) / scale
+    gap = np.max(np.abs(fd[1e-4] - r.dy_dp), axis=0) / scale
+    assert np.all(gap <= 2 * own + 1e-9), (gap, own)
+    assert gap.max() < 1e-6, gap
+
+
+def test_a_refused_trial_costs_the_trial_not_the_calibration():
+    # the model refuses theta < 0.5 (as the FMU refuses a car that spins below v_min); the unconstrained
+    # minimum is at 0.4: the first Gauss-Newton step lands in the refused region
+    calls = []
+
+    def evaluate(theta, with_jacobian):
+        calls.append(float(theta[0]))
+        if theta[0] < 0.5:
+            return None
+        t = np.linspace(0, 1, 20)
+        r = (theta[0] - 0.4) * (1 + t)
+        return r, (1 + t)[:, None]
+
+    res = levenberg_marquardt(evaluate, np.array([1.0]), np.array([0.1]), np.array([2.0]),
+                              refusal=lambda: "below minimum speed")
+    assert res.rejected >= 1 and res.refused and res.refused[0] == "below minimum speed"
+    assert 0.5 <= res.theta[0] < 0.51
+    assert any(c < 0.5 for c in calls)
+
+
+def test_the_fmu_refusing_a_trial_is_a_failed_response(fmu_path, car, window):
+    spin = {**car, "d_y_rear": 0.1 * car["d_y_rear"]}   # the rear lets go, the car spins below v_min
+    r = respond(str(fmu_path), spin, ["I_zz"], window, SIGNALS)
+    assert r.y is None and "below minimum speed" in r.failure
+    problem = build_problem(str(fmu_path), [window], car, ["d_y_rear"], {"d_y_rear": (0.05 * car["d_y_rear"],
+                                                                                    1.5 * car["d_y_rear"])})
+    assert problem.residuals(problem.responses(np.array([spin["d_y_rear"]]))) is None
+    assert "below minimum speed" in problem.last_failures[0]
+
+
+def test_bad_input_is_refused_clearly(fmu_path, car, window):
+    f = str(fmu_path)
+    with pytest.raises(CalibrationError, match="unknown or non-calibratable parameter.*'b_y_frnt'"):
+        build_problem(f, [window], car, ["b_y_frnt"])
+    with pytest.raises(CalibrationError, match="no case to calibrate on"):
+        build_problem(f, [], car, ["I_zz"])
+    with pytest.raises(CalibrationError, match="no parameter"):
+        build_problem(f, [window], car, [])
+    with pytest.raises(CalibrationError, match=r"bounds of I_zz \[2000, 3000\] do not contain its start value 1791"):
+        build_problem(f, [window], car, ["I_zz"], {"I_zz": (2000.0, 3000.0)})
+    with pytest.raises(CalibrationError, match="not calibrated"):
+        build_problem(f, [window], car, ["I_zz"], {"m": (1.0, 2.0)})
+    with pytest.raises(CalibrationError, match="non-calibratable.*'g'"):
+        build_problem(f, [window], car, ["g"])
+    with pytest.raises(CalibrationError, match="expected NAME=LO:HI"):
+        parse_bounds(["I_zz=1000"])
+    with pytest.raises(CalibrationError, match="LO < HI"):
+        parse_bounds(["I_zz=3000:1000"])
+
+
+def test_command_bad_input_exit_2(capsys):
+    from harness.cli import main
+    assert main(["calibrate", "--cases", "no_such_case", "--parameters", "I_zz", "--out", "/nonexistent/x"]) == 2
+    assert "unknown case(s) no_such_case" in capsys.readouterr().err
+    assert main(["calibrate", "--cases", "dlc_080", "--holdout", "dlc_080", "--parameters", "I_zz", "--out", "x"]) == 2
+    assert "both fitted and held out" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------ sweeps: Dask, worker processes, dead workers
+
+def _kill_first_time(marker: str, task, item):
+    """Kills the worker process that runs it the first time (a marker file remembers), then runs task."""
+    if not os.path.exists(marker):
+        with open(marker, "w"):
+            pass
+        os._exit(1)
+    return task(item)
+
+
+def _windows(made):
+    return [CaseData(f"w{k}", made.time[:n], made.inputs[:n], made.x0, {s: v[:n] for s, v in made.data.items()})
+            for k, n in enumerate((120, 200, 301))]
+
+
+def test_sweeps_on_dask_equal_serial_also_when_a_worker_dies(fmu_path, car, made, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    cases = _windows(made)
+    task = functools.partial(respond, str(fmu_path), car, ("b_y_front", "I_zz"), signals=SIGNALS)
+
+    def run(case):
+        return task(case)
+    serial = run_all(SerialExecutor(), _Task(task), cases)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        ex = DaskExecutor(client=client)
+        parallel = run_all(ex, _Task(task), cases)
+        killer = functools.partial(_kill_first_time, str(tmp_path / "killed"), _Task(task))
+        survived = run_all(ex, killer, cases)
+        # a case failing for its own reason comes back as a reported failure, once
+        spin = {**car, "d_y_rear": 0.1 * car["d_y_rear"]}
+        failed = run_all(ex, _Task(functools.partial(respond, str(fmu_path), spin, ("I_zz",), signals=SIGNALS)),
+                         [made])
+    assert (tmp_path / "killed").exists()
+    for a, b, c in zip(serial, parallel, survived):
+        assert np.array_equal(a.y, b.y) and np.array_equal(a.dy_dp, b.dy_dp)
+        assert np.array_equal(a.y, c.y) and np.array_equal(a.dy_dp, c.dy_dp)
+    assert failed[0].y is None and "below minimum speed" in failed[0].failure
+
+
+def test_process_pool_survives_a_dying_worker(fmu_path, car, made, tmp_path):
+    cases = _windows(made)
+    task = _Task(functools.partial(respond, str(fmu_path), car, ("I_zz",), signals=("v_y",)))
+    serial = run_all(SerialExecutor(), task, cases)
+    ex = ResilientProcessExecutor(2)
+    try:
+        survived = run_all(ex, functools.partial(_kill_first_time, str(tmp_path / "killed"), task), cases)
+    finally:
+        ex.close()
+    assert ex.restarts >= 1
+    for a, c in zip(serial, survived):
+        assert np.array_equal(a.y, c.y) and np.array_equal(a.dy_dp, c.dy_dp)
+
+
+def test_calibration_on_dask_equals_serial(fmu_path, car, made):
+    distributed = pytest.importorskip("distributed")
+    cases = _windows(made)
+    names = ["b_y_front", "I_zz"]
+    serial = calibrate(build_problem(str(fmu_path), cases, car, names), max_iterations=3)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        dask = calibrate(build_problem(str(fmu_path), cases, car, names), DaskExecutor(client=client), max_iterations=3)
+    assert np.array_equal(serial.lm.theta, dask.lm.theta) and serial.cost == dask.cost
+
+
+class _Task:
+    """A picklable callable (a lambda is not)."""
+
+    def __init__(self, fn):
+        self.fn = fn
+
+    def __call__(self, case):
+        return self.fn(case)
