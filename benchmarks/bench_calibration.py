@@ -104,6 +104,26 @@ def _patch_modestpy_imports():
             other = other if isinstance(other, pd.DataFrame) else pd.DataFrame([other])
             return pd.concat([self, other], ignore_index=ignore_index)
         pd.DataFrame.append = append
+    # pandas 2: float() of a one-row Series fails; modestpy stores parameters as such Series
+    from modestpy.fmi import model as mmodel
+
+    def parameters_from_df(self, df):
+        if df is not None:
+            for col in df:
+                self.parameters[col] = float(df[col].iloc[0])
+    mmodel.Model.parameters_from_df = parameters_from_df
+    # a trial the FMU refuses (a spin below v_min) leaves the reused instance in the error state, and
+    # modestpy never resets it: every later simulation then fails. Reset it, so only that trial is lost.
+    simulate = mmodel.Model.simulate
+    if not getattr(simulate, "_ltcar_patched", False):
+        def simulate_resetting(self, reset=True):
+            try:
+                return simulate(self, reset)
+            except Exception:
+                self.model.reset()
+                raise
+        simulate_resetting._ltcar_patched = True
+        mmodel.Model.simulate = simulate_resetting
 
 
 def run_modestpy(fmu, car, case, start, bounds):
@@ -121,7 +141,7 @@ def run_modestpy(fmu, car, case, start, bounds):
     est = {n: (start[n], bounds[n][0], bounds[n][1]) for n in NAMES}
     with tempfile.TemporaryDirectory() as wd:
         t = time.perf_counter()
-        session = Estimation(wd, fmu, inp, known, est, ideal, methods=("GA", "SCIPY"), default_log=False)
+        session = Estimation(wd, fmu, inp, known, est, ideal, methods=("MODESTGA", "SCIPY"), default_log=False)
         best = session.estimate()
         elapsed = time.perf_counter() - t
     return {"x": np.array([float(best[n]) for n in NAMES]), "time": elapsed, "simulations": None,

@@ -94,9 +94,21 @@ def _loaded(fmu: str) -> LoadedFmu:
     return _FMU_CACHE[key]
 
 
-def _model(fmu: LoadedFmu, parameters: Mapping[str, float]):
+_MODEL_POOL: dict[tuple[str, int], object] = {}
+
+
+def _model(fmu: LoadedFmu, parameters: Mapping[str, float], slot: int = 0):
+    """FmiModel number `slot` of this process for this FMU, set to `parameters` (instances are reused:
+    instantiating one costs more than a whole-grid pass)."""
     from harness.pronto.fmi_model import FmiModel
-    return FmiModel(fmu, parameters, states=STATE_NAMES, inputs=INPUT_NAMES)
+    key = (str(fmu.path), slot)
+    model = _MODEL_POOL.get(key)
+    if model is None:
+        model = FmiModel(fmu, parameters, states=STATE_NAMES, inputs=INPUT_NAMES)
+        _MODEL_POOL[key] = model
+    else:
+        model.set_parameters(parameters)
+    return model
 
 
 def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -143,52 +155,45 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
     h, U = substep_grid(case.time, case.inputs, substeps)
     model = _model(loaded, parameters)
     evaluations = 1
-    try:
+    n = len(h)
+    X = _rollout(model, h, case.x0, U)
+    Xc = X[::substeps]                     # the communication points
+    Uc = case.inputs                       # the inputs set at each point (as the CS master sets them)
+    state_idx = {s: STATE_NAMES.index(s) for s in signals if s in STATE_NAMES}
+    out_names = [s for s in signals if s not in STATE_NAMES]
+    Yo = model.outputs(Xc, Uc, out_names) if out_names else np.zeros((len(Xc), 0))
+    y = np.column_stack([Xc[:, state_idx[s]] if s in state_idx else Yo[:, out_names.index(s)]
+                         for s in signals])
+    if not sensitivities or not names:
+        return CaseResponse(case.name, signals, y, None, evaluations=evaluations)
+    stride = substeps // sens_substeps
+    if stride > 1:   # the coarser map, along the fine trajectory
+        h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
+                   np.ascontiguousarray(U[::stride]))
         n = len(h)
-        X = _rollout(model, h, case.x0, U)
-        Xc = X[::substeps]                     # the communication points
-        Uc = case.inputs                       # the inputs set at each point (as the CS master sets them)
-        state_idx = {s: STATE_NAMES.index(s) for s in signals if s in STATE_NAMES}
-        out_names = [s for s in signals if s not in STATE_NAMES]
-        Yo = model.outputs(Xc, Uc, out_names) if out_names else np.zeros((len(Xc), 0))
-        y = np.column_stack([Xc[:, state_idx[s]] if s in state_idx else Yo[:, out_names.index(s)]
-                             for s in signals])
-        if not sensitivities or not names:
-            return CaseResponse(case.name, signals, y, None, evaluations=evaluations)
-        stride = substeps // sens_substeps
-        if stride > 1:   # the coarser map, along the fine trajectory
-            h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
-                       np.ascontiguousarray(U[::stride]))
-            n = len(h)
-        _, Fz = model.linearize(h, X[:-1], U)  # exact one-step Jacobians [F_x F_u]
-        Fx = Fz[:, :, :nx]
-        Gx = model.output_jacobian(Xc, Uc, out_names)[:, :, :nx] if out_names else None
-        npar = len(names)
-        Fp = np.empty((n, nx, npar))
-        Gp = np.empty((len(Xc), len(out_names), npar))
-        for i, name in enumerate(names):
-            p0 = float(parameters[name])
-            dp = rel_step * max(abs(p0), 1e-8)
-            plus, minus = _model(loaded, {**parameters, name: p0 + dp}), _model(loaded, {**parameters, name: p0 - dp})
-            try:
-                Fp[:, :, i] = (plus.increment_all(h, X[:-1], U) - minus.increment_all(h, X[:-1], U)) / (2 * dp)
-                if out_names:
-                    Gp[:, :, i] = (plus.outputs(Xc, Uc, out_names) - minus.outputs(Xc, Uc, out_names)) / (2 * dp)
-            finally:
-                plus.close()
-                minus.close()
-            evaluations += 2
-        S = _forward_sensitivities(Fx, Fp)[::sens_substeps]    # (n_c, nx, npar)
-        dy = np.empty((len(Xc), len(signals), npar))
-        for j, s in enumerate(signals):
-            if s in state_idx:
-                dy[:, j, :] = S[:, state_idx[s], :]
-            else:
-                o = out_names.index(s)
-                dy[:, j, :] = np.einsum("kx,kxp->kp", Gx[:, o, :], S) + Gp[:, o, :]
-        return CaseResponse(case.name, signals, y, dy, evaluations=evaluations)
-    finally:
-        model.close()
+    _, Fz = model.linearize(h, X[:-1], U)  # exact one-step Jacobians [F_x F_u]
+    Fx = Fz[:, :, :nx]
+    Gx = model.output_jacobian(Xc, Uc, out_names)[:, :, :nx] if out_names else None
+    npar = len(names)
+    Fp = np.empty((n, nx, npar))
+    Gp = np.empty((len(Xc), len(out_names), npar))
+    for i, name in enumerate(names):
+        p0 = float(parameters[name])
+        dp = rel_step * max(abs(p0), 1e-8)
+        plus, minus = _model(loaded, {**parameters, name: p0 + dp}, 1), _model(loaded, {**parameters, name: p0 - dp}, 2)
+        Fp[:, :, i] = (plus.increment_all(h, X[:-1], U) - minus.increment_all(h, X[:-1], U)) / (2 * dp)
+        if out_names:
+            Gp[:, :, i] = (plus.outputs(Xc, Uc, out_names) - minus.outputs(Xc, Uc, out_names)) / (2 * dp)
+        evaluations += 2
+    S = _forward_sensitivities(Fx, Fp)[::sens_substeps]    # (n_c, nx, npar)
+    dy = np.empty((len(Xc), len(signals), npar))
+    for j, s in enumerate(signals):
+        if s in state_idx:
+            dy[:, j, :] = S[:, state_idx[s], :]
+        else:
+            o = out_names.index(s)
+            dy[:, j, :] = np.einsum("kx,kxp->kp", Gx[:, o, :], S) + Gp[:, o, :]
+    return CaseResponse(case.name, signals, y, dy, evaluations=evaluations)
 
 
 def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:

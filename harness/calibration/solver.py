@@ -46,7 +46,7 @@ def cost_of(r: np.ndarray) -> float:
 
 def levenberg_marquardt(evaluate: Callable[[np.ndarray, bool], Evaluation], theta0: np.ndarray, lower: np.ndarray,
                         upper: np.ndarray, max_iterations: int = 50, xtol: float = 1e-10, ftol: float = 1e-14,
-                        gtol: float = 1e-12, lam0: float = 1e-3,
+                        gtol: float = 1e-12, lam0: float = 1e-3, ptol: float = 1e-12,
                         refusal: Callable[[], str] | None = None) -> LmResult:
     theta = np.clip(np.asarray(theta0, float), lower, upper)
     first = evaluate(theta, True)
@@ -80,6 +80,11 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray, bool], Evaluation], thet
             moved = trial - theta
             if np.all(np.abs(moved) <= xtol * (np.abs(theta) + xtol)):
                 res.message = "step below xtol"
+                break
+            lin = r + J @ moved
+            predicted = cost - float(lin @ lin) / len(r)   # reduction the Gauss-Newton model expects
+            if predicted <= ptol * cost and lam <= lam0:
+                res.message = "predicted reduction below ptol (converged)"
                 break
             out = evaluate(trial, False)
             res.evaluations += 1

@@ -90,6 +90,14 @@ class FmiModel(DiscreteModel):
         self._initialize()
         return ModelEvaluationError(f"{where}: {msg}")
 
+    def set_parameters(self, parameters: Mapping[str, float | int | str]) -> None:
+        """Other parameter values on the same instance (fmi2Reset, then initialization): much cheaper
+        than a new FmiModel. FmuError if the FMU refuses them (the next call resets it again)."""
+        self.parameters = dict(parameters)
+        self._values = ParameterSet.from_mapping(self.fmu, self.parameters)
+        self._instance.reset()
+        self._initialize()
+
     def close(self) -> None:
         if self._instance is not None:
             self._instance.free()
