@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
                    help="fit only this time window of each case [s]")
     p.add_argument("--substeps", type=int, default=8, help="RK4 steps per communication interval (default 8)")
+    p.add_argument("--sensitivity-substeps", type=int, default=None,
+                   help="RK4 steps per interval of the map the sensitivities go through (a divisor of --substeps; "
+                        "default: --substeps, the exact derivatives of the simulated map)")
     p.add_argument("--max-iterations", type=int, default=50)
     p.add_argument("--fmu", default=None, help="FMU (default build/ltcar.fmu, or $LTCAR_FMU)")
     p.add_argument("--reference-dir", default=None, help="folder of the cases (default reference_data/)")
@@ -67,7 +70,8 @@ def run(args: argparse.Namespace) -> int:
     start, stop = args.window or (None, None)
     cases = [case_data(c, start=start, stop=stop) for c in load_cases(args.cases, args.reference_dir)]
     problem = build_problem(fmu, cases, car.parameters, args.parameters, parse_bounds(args.bounds),
-                            signals=args.signals, start=_pairs(args.start, "--start"), substeps=args.substeps)
+                            signals=args.signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
+                            sensitivity_substeps=args.sensitivity_substeps)
     executor = make_executor(args.dask, args.workers)
     try:
         result = calibrate(problem, executor, max_iterations=args.max_iterations)
