@@ -34,9 +34,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fmu", default=None, help="FMU (default build/ltcar.fmu, or $LTCAR_FMU)")
     p.add_argument("--reference-dir", default=None, help="folder of the cases (default reference_data/)")
     p.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
-                   help="run the per-case simulations on Dask: a LocalCluster started here, or a scheduler")
-    p.add_argument("--workers", type=int, default=1,
-                   help="worker processes (without --dask: 1 = this process, the default)")
+                   help="the Dask cluster for the per-case simulations: 'local' (a LocalCluster started here, the "
+                        "default with several cases) or the address of a running scheduler")
+    p.add_argument("--processes", action="store_true",
+                   help="worker processes of this machine instead of Dask")
+    p.add_argument("--workers", type=int, default=None,
+                   help="workers of the LocalCluster or processes (default: one per case, at most the CPUs); "
+                        "1 runs everything in this process")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=run)
 
@@ -52,6 +56,25 @@ def _pairs(items, what):
         except ValueError:
             raise ValueError(f"{what} {item!r}: expected NAME=VALUE") from None
     return out
+
+
+def _executor_choice(args: argparse.Namespace, n_cases: int) -> tuple[str | None, int]:
+    """(dask, workers) for harness.calibration.sweep.make_executor."""
+    import os
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
+    workers = args.workers or max(1, min(n_cases, os.cpu_count() or 1))
+    if args.dask:
+        return args.dask, workers
+    if workers == 1 or n_cases == 1:
+        return None, 1
+    if args.processes:
+        return None, workers
+    try:
+        import distributed  # noqa: F401
+    except ImportError:    # the optional extra is missing: local processes
+        return None, workers
+    return "local", workers
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     problem = build_problem(fmu, cases, car.parameters, args.parameters, parse_bounds(args.bounds),
                             signals=args.signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
                             sensitivity_substeps=args.sensitivity_substeps)
-    executor = make_executor(args.dask, args.workers)
+    executor = make_executor(*_executor_choice(args, len(cases)))
     try:
         result = calibrate(problem, executor, max_iterations=args.max_iterations)
     finally:
