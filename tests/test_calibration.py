@@ -124,7 +124,7 @@ def test_a_refused_trial_costs_the_trial_not_the_calibration():
 def test_the_fmu_refusing_a_trial_is_a_failed_response(fmu_path, car, window):
     spin = {**car, "d_y_rear": 0.1 * car["d_y_rear"]}   # the rear lets go, the car spins below v_min
     r = respond(str(fmu_path), spin, ["I_zz"], window, SIGNALS)
-    assert r.y is None and "below minimum speed" in r.failure
+    assert r.y is None and "below minimum speed" in r.failure and "refused the step from t = " in r.failure
     problem = build_problem(str(fmu_path), [window], car, ["d_y_rear"], {"d_y_rear": (0.05 * car["d_y_rear"],
                                                                                     1.5 * car["d_y_rear"])})
     assert problem.residuals(problem.responses(np.array([spin["d_y_rear"]]))) is None

@@ -141,7 +141,7 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
         return _respond(loaded, dict(parameters), names, case, signals, sensitivities, substeps, rel_step,
                         sensitivity_substeps or substeps)
     except ModelEvaluationError as exc:
-        return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {exc}")
+        return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {_with_time(str(exc), case, substeps)}")
     except FmuError as exc:  # e.g. a parameter outside the FMU's range, refused at initialization
         return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {exc}")
 
@@ -194,6 +194,17 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
             o = out_names.index(s)
             dy[:, j, :] = np.einsum("kx,kxp->kp", Gx[:, o, :], S) + Gp[:, o, :]
     return CaseResponse(case.name, signals, y, dy, evaluations=evaluations)
+
+
+def _with_time(message: str, case: CaseData, substeps: int) -> str:
+    """The kernels name the RK4 step ('grid index k'); say the trace time it falls in."""
+    import re
+    m = re.search(r"grid index (\d+)", message)
+    if m is None:
+        return message
+    k = int(m.group(1)) // max(substeps, 1)
+    t = case.time[min(k, len(case.time) - 1)]
+    return f"the model refused the step from t = {t:.4g} s: {message}"
 
 
 def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
