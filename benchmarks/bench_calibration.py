@@ -1,6 +1,6 @@
 """Calibration from traces: this harness's Levenberg-Marquardt with FMU sensitivities against
 scipy.optimize.least_squares with finite-difference Jacobians over whole simulations, and against
-modestpy (genetic algorithm then SLSQP; optional, `pip install modestpy pyDOE`), in one run.
+modestpy (genetic algorithm then SLSQP; optional: `pip install -e '.[bench-calibration]'`), in one run.
 
 The same problem for all: the FMU build/ltcar.fmu, open-loop dlc_080 (the MB reference's inputs replayed,
 held over each 0.01 s step), five parameters b_y/d_y front and rear and I_zz started at 0.8-1.2 x the

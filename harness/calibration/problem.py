@@ -241,7 +241,9 @@ def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 
                              xtol=xtol, ftol=ftol, refusal=refusal)
     conf = confidence(lm.residuals, lm.jacobian)
     values = lm.theta * scale
-    why = determined(_in_units(conf, scale), values)
+    tol = 1e-9 * np.maximum(1.0, np.abs(values))
+    at_bound = (np.abs(values - problem.lower) <= tol) | (np.abs(values - problem.upper) <= tol)
+    why = determined(_in_units(conf, scale), values, at_bound=at_bound)
     estimates = []
     for i, n in enumerate(problem.names):
         hw = conf.half_width[i] * abs(scale[i])

@@ -168,12 +168,16 @@ def confidence(residuals: np.ndarray, jacobian: np.ndarray, level: float = 0.95)
     return Confidence(std=std, half_width=t * std, correlation=corr, sigma2=s2, dof=dof, singular=singular)
 
 
-def determined(conf: Confidence, values: np.ndarray, max_rel_half_width: float = 0.5,
-               max_correlation: float = 0.95) -> list[str]:
-    """Per parameter, '' when the traces determine it, else why not."""
+def determined(conf: Confidence, values: np.ndarray, max_rel_half_width: float = 0.25,
+               max_correlation: float = 0.95, at_bound: np.ndarray | None = None) -> list[str]:
+    """Per parameter, '' when the traces determine it, else why not: a 95 % interval wider than
+    +-max_rel_half_width of the value, a |correlation| above max_correlation, or held at a bound (the
+    bound, not the traces, then fixes it, and the linearized interval does not apply)."""
     why = []
     for i, v in enumerate(values):
         reasons = []
+        if at_bound is not None and at_bound[i]:
+            reasons.append("at a bound")
         hw = conf.half_width[i]
         if not math.isfinite(hw) or hw > max_rel_half_width * abs(v):
             reasons.append("95 % interval wider than +-" + f"{100 * max_rel_half_width:.0f} % of the value")
