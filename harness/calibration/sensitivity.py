@@ -24,6 +24,7 @@ fmi2GetDirectionalDerivative of the output, g_p a central difference of g in p a
 """
 from __future__ import annotations
 
+import atexit
 import math
 import os
 from dataclasses import dataclass, field
@@ -86,6 +87,16 @@ class CaseResponse:
 _FMU_CACHE: dict[str, LoadedFmu] = {}
 
 
+def release() -> None:
+    """Frees this process's FMU instances and unpacked FMUs (run at exit)."""
+    for model in _MODEL_POOL.values():
+        model.close()
+    _MODEL_POOL.clear()
+    for fmu in _FMU_CACHE.values():
+        fmu.cleanup()
+    _FMU_CACHE.clear()
+
+
 def _loaded(fmu: str) -> LoadedFmu:
     """The FMU unpacked once per process (each Dask worker or pool process keeps its own)."""
     key = os.path.abspath(fmu)
@@ -95,6 +106,7 @@ def _loaded(fmu: str) -> LoadedFmu:
 
 
 _MODEL_POOL: dict[tuple[str, int], object] = {}
+atexit.register(release)
 
 
 def _model(fmu: LoadedFmu, parameters: Mapping[str, float], slot: int = 0):
