@@ -90,6 +90,14 @@ class FmiModel(DiscreteModel):
         self._initialize()
         return ModelEvaluationError(f"{where}: {msg}")
 
+    def set_parameters(self, parameters: Mapping[str, float | int | str]) -> None:
+        """Other parameter values on the same instance (fmi2Reset, then initialization): much cheaper
+        than a new FmiModel. FmuError if the FMU refuses them (the next call resets it again)."""
+        self.parameters = dict(parameters)
+        self._values = ParameterSet.from_mapping(self.fmu, self.parameters)
+        self._instance.reset()
+        self._initialize()
+
     def close(self) -> None:
         if self._instance is not None:
             self._instance.free()
@@ -146,6 +154,14 @@ class FmiModel(DiscreteModel):
                     "RK4 step")
         return Xn
 
+    def increment_all(self, h, X, U):
+        """F(X[k], U[k]) - X[k], without rounding to the size of X (for differences in a parameter)."""
+        h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
+        D = np.empty_like(X)
+        self._check(self._lib.pk_increment_all(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U), ptr(D)),
+                    "RK4 step")
+        return D
+
     def linearize(self, h, X, U):
         h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
         Xn = np.empty_like(X)
@@ -193,4 +209,27 @@ class FmiModel(DiscreteModel):
                 out[k] = self._m.getReal(vrs)
         except FMICallException:
             raise self._fail("evaluating outputs") from None
+        return out
+
+    def output_jacobian(self, X: np.ndarray, U: np.ndarray, names: Sequence[str]) -> np.ndarray:
+        """d(named outputs)/d(states, inputs) at each (X[k], U[k]) from fmi2GetDirectionalDerivative:
+        (m, len(names), nx + nu)."""
+        missing = [n for n in names if n not in self._vr]
+        if missing:
+            raise FmuError(f"{self.path}: no variable(s) {missing}")
+        vrs = [self._vr[n] for n in names]
+        known = self._vr_x + self._vr_u
+        nz = self.nx + self.nu
+        out = np.empty((len(X), len(vrs), nz))
+        try:
+            for k in range(len(X)):
+                self._m.setContinuousStates((ctypes.c_double * self.nx)(*X[k]), self.nx)
+                if self.nu:
+                    self._m.setReal(self._vr_u, list(map(float, U[k])))
+                for j in range(nz):
+                    seed = [0.0] * nz
+                    seed[j] = 1.0
+                    out[k, :, j] = self._m.getDirectionalDerivative(vrs, known, seed)
+        except FMICallException:
+            raise self._fail("evaluating output derivatives") from None
         return out
