@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import argparse
 
-from harness.calibration.problem import DEFAULT_SIGNALS
+# harness.calibration.problem.DEFAULT_SIGNALS, repeated so that parsing imports no numerical module
+DEFAULT_SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,12 +18,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                                          "Levenberg-Marquardt with FMU sensitivities); held-out validation")
     p.add_argument("--cases", nargs="+", required=True, metavar="CASE",
                    help="cases to fit (names under the reference folder, or case folders)")
-    p.add_argument("--holdout", nargs="*", default=[], metavar="CASE", help="cases to validate the result on")
+    p.add_argument("--holdout", nargs="*", default=[], metavar="CASE", help="cases to validate the result on (default: none)")
     p.add_argument("--parameters", nargs="+", required=True, metavar="NAME", help="FMU parameters to calibrate")
     p.add_argument("--car", default="bmw320i", help="start parameters: preset name or JSON file (default bmw320i)")
     p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI",
-                   help="bounds of a parameter (default 0.5 to 1.5 times its start value)")
-    p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE", help="start values other than the car's")
+                   help="bounds of a parameter (default: 0.5 to 1.5 times its start value)")
+    p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE", help="start values other than the car's (default: the car's)")
     p.add_argument("--signals", nargs="+", default=list(DEFAULT_SIGNALS), help="fitted signals (default: %(default)s)")
     p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
                    help="fit only this time window of each case [s]")
@@ -30,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensitivity-substeps", type=int, default=None,
                    help="RK4 steps per interval of the map the sensitivities go through (a divisor of --substeps; "
                         "default: --substeps, the exact derivatives of the simulated map)")
-    p.add_argument("--max-iterations", type=int, default=50)
+    p.add_argument("--max-iterations", type=int, default=50,
+                   help="Levenberg-Marquardt iterations at most (default 50)")
     p.add_argument("--fmu", default=None, help="FMU (default build/ltcar.fmu, or $LTCAR_FMU)")
     p.add_argument("--reference-dir", default=None, help="folder of the cases (default reference_data/)")
     p.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
