@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--car", default="bmw320i", help="start parameters: preset name or JSON file (default bmw320i)")
     p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI",
                    help="bounds of a parameter (default: 0.5 to 1.5 times its start value)")
-    p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE", help="start values other than the car's (default: the car's)")
+    p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE",
+                   help="start values other than the car's (default: the car's)")
     p.add_argument("--signals", nargs="+", default=list(DEFAULT_SIGNALS), help="fitted signals (default: %(default)s)")
     p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
                    help="fit only this time window of each case [s]")
