@@ -324,3 +324,47 @@ def last_corner_figures(X: np.ndarray, station: np.ndarray, offset: np.ndarray, 
             "last_corner_speed_deficit_m_s": float(v_desired - v[j]),
             "last_corner_max_abs_side_slip_deg": float(np.degrees(np.abs(side_slip(X[k])).max())),
             "last_corner_max_path_error_m": float(np.abs(offset[k]).max())}
+
+
+# ------------------------------------------------------------------- a circuit with a hairpin
+
+HAIRPIN_RADIUS = 10.0
+# (signed radius [m], turning angle [deg], clothoid length [m]) after the first corner and the east
+# straight, each after its straight of HAIRPIN_STRAIGHTS; + = right. The hairpin (R 10 m, 180 deg) and a
+# tight R 12 m right-hander are the corners beyond the tire limit at the study's speeds (the hairpin asks
+# v^2/10: 11.5 m/s^2 at 10.7 m/s, the R 12 m corner 10.4 m/s^2 at 11.2 m/s); the rest stays below it.
+HAIRPIN_CORNERS = ((HAIRPIN_RADIUS, 180.0, 8.0), (-25.0, -90.0, 10.0), (12.0, 90.0, 8.0), (-30.0, -40.0, 10.0))
+HAIRPIN_STRAIGHTS = (80.0, 40.0, 40.0)   # before corners 2..4 of HAIRPIN_CORNERS
+
+
+def _hairpin_corner(R: float, ang_deg: float, lc: float) -> list[Segment]:
+    from harness import manoeuvres as mv
+    k = 1.0 / R
+    arc_len = abs(math.radians(ang_deg) * R) - lc      # a clothoid pair turns as much as an arc of length lc
+    if arc_len <= 1.0:
+        raise ValueError(f"corner R={R} of {ang_deg} deg is too short for {lc} m clothoids")
+    return [mv.clothoid(lc, 0.0, k), Segment(arc_len, k, k), mv.clothoid(lc, k, 0.0)]
+
+
+def hairpin_circuit_path() -> Path:
+    """A short clockwise circuit with a 10 m-radius hairpin: main straight (north), corner 1 (R 40 m,
+    90 deg right), east straight, the hairpin (R 10 m, 180 deg right), a left R 25 m (90 deg), a right R 12 m
+    (90 deg), a left R 30 m (40 deg), and a last right-hand corner of R 30 m whose angle closes the heading; the
+    main and east straights are sized by manoeuvres.closed_circuit to close the lap."""
+    from harness import manoeuvres as mv
+
+    def segments(l_main: float, l_east: float) -> list[Segment]:
+        segs = [mv.straight(l_main)] + _hairpin_corner(40.0, 90.0, 15.0) + [mv.straight(l_east)]
+        for (R, ang, lc), ls in zip(HAIRPIN_CORNERS, (0.0,) + HAIRPIN_STRAIGHTS):
+            if ls > 0:
+                segs.append(mv.straight(ls))
+            segs += _hairpin_corner(R, ang, lc)
+        total = math.degrees(sum((g.k0 + g.k1) / 2 * g.length for g in segs))
+        segs += [mv.straight(40.0)] + _hairpin_corner(30.0, 360.0 - total, 10.0)
+        return segs
+
+    path, l_main, l_east = mv.closed_circuit(segments, "hairpin circuit")
+    desc = (f"hairpin circuit: {path.length:.0f} m clockwise, main straight {l_main:.1f} m, east straight "
+            f"{l_east:.1f} m; corners R+40 90 deg, R+{HAIRPIN_RADIUS:g} 180 deg (hairpin), R-25 90 deg, R+12 90 deg, "
+            f"R-30 40 deg, R+30 (closing)")
+    return Path(path.s, path.x, path.y, path.psi, path.kappa, True, desc)
