@@ -401,3 +401,50 @@ void pk_costate(int nx, int nu, int n, const double *Fz, const double *K, const 
         }
     }
 }
+
+/* ------------------------------------------- projection inside constraints */
+
+/* guard row g (6 numbers: ia, i, i2, i3, lever, bound) at z = (x, u): ia < 0: z[i] - bound;
+ * else the speed along a wheel steered by z[ia]: cos z[ia] z[i] + sin z[ia] (z[i2] + lever z[i3]) - bound */
+static double guard_value(const double *g, const double *x, const double *u, int nx)
+{
+    int ia = (int)g[0], i = (int)g[1], i2 = (int)g[2], i3 = (int)g[3];
+#define PK_Z(j) ((j) < nx ? x[(j)] : u[(j) - nx])
+    if (ia < 0) return PK_Z(i) - g[5];
+    double a = PK_Z(ia);
+    return cos(a) * PK_Z(i) + sin(a) * (PK_Z(i2) + g[4] * PK_Z(i3)) - g[5];
+#undef PK_Z
+}
+
+/* Projection (19) with the saturated tracking law u_k = min(max(mu_k + K_k (alpha_k - x_k), ulo), uhi)
+ * and ng guards checked at every RK4 stage point before the FMU is evaluated there. Returns 0, 1 + k
+ * if the FMU refused at grid index k, or -(1 + k) if a guard failed there (the FMU was not called). */
+int pk_project_constrained(const pk_ctx *c, int n, const double *h, const double *alpha, const double *mu,
+                           const double *K, const double *ulo, const double *uhi, int ng, const double *guards,
+                           double *X, double *U)
+{
+    int nx = c->nx, nu = c->nu;
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
+    double xs[PK_MAX], ks[4 * PK_MAX];
+    for (int k = 0; k < n; k++) {
+        const double *x = X + k * nx, *a = alpha + k * nx, *Kk = K + (size_t)k * nu * nx;
+        double *u = U + k * nu;
+        for (int i = 0; i < nu; i++) {
+            double s = mu[k * nu + i];
+            for (int j = 0; j < nx; j++) s += Kk[i * nx + j] * (a[j] - x[j]);
+            u[i] = fmin(fmax(s, ulo[i]), uhi[i]);
+        }
+        if (!finite_all(u, nu)) return 1 + k;
+        for (int s = 0; s < 4; s++) {
+            for (int i = 0; i < nx; i++) xs[i] = x[i] + (s ? frac[s] * h[k] * ks[(s - 1) * nx + i] : 0.0);
+            for (int j = 0; j < ng; j++)
+                if (!(guard_value(guards + 6 * j, xs, u, nx) >= 0.0)) return -(1 + k);
+            if (eval_f(c, xs, u, ks + s * nx)) return 1 + k;
+        }
+        double *xn = X + (k + 1) * nx;
+        for (int i = 0; i < nx; i++)
+            xn[i] = x[i] + h[k] / 6.0 * (ks[i] + 2.0 * ks[nx + i] + 2.0 * ks[2 * nx + i] + ks[3 * nx + i]);
+        if (!finite_all(xn, nx)) return 1 + k;
+    }
+    return 0;
+}

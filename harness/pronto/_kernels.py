@@ -76,6 +76,7 @@ def load() -> ctypes.CDLL | None:
         "pk_linearize": [ctx, c_int, P, P, P, P, P],
         "pk_weighted_hessians": [ctx, c_int, P, P, P, P, c_double, c_int, P],
         "pk_project": [ctx, c_int, P, P, P, P, P, P],
+        "pk_project_constrained": [ctx, c_int, P, P, P, P, P, P, c_int, P, P, P],
         "pk_lq_backward": [c_int, c_int, c_int, P, P, P, P, P, P, P, P, P, P],
         "pk_lq_backward2": [c_int, c_int, c_int, P, P, P, P, P, P, P, P, P, P, P, ctypes.POINTER(c_int)],
     }.items():

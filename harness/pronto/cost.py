@@ -100,8 +100,9 @@ class LeastSquaresCost:
         r = self.h[:, None] * ((U - self.ud) @ self.R)
         return q, r
 
-    def hessian_blocks(self) -> tuple[np.ndarray, np.ndarray]:
-        """Stage Hessians W (N, nz, nz) for k < N, and the terminal PN."""
+    def hessian_blocks(self, X: np.ndarray | None = None, U: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Stage Hessians W (N, nz, nz) for k < N, and the terminal PN (constant: X, U are not used; a
+        barrier.BarrierCost's depend on the trajectory)."""
         n, nx, nu = len(self.h), self.nx, self.nu
         W = np.zeros((n, nx + nu, nx + nu))
         W[:, :nx, :nx] = self.wx[:n, None, None] * self.Q

@@ -26,7 +26,7 @@ from harness.fmu import INTEGER_PARAMETERS, FmuError, ModelEvaluationError, defa
 
 from . import _kernels
 from ._kernels import PkCtx, ptr
-from .model import DiscreteModel, VectorizedModel
+from .model import DiscreteModel, OutsideConstraints, VectorizedModel
 
 
 class _Log:
@@ -253,6 +253,21 @@ class FmiModel(DiscreteModel):
         X[0] = x0
         self._check(self._lib.pk_project(ctypes.byref(self._ctx), n, ptr(h), ptr(alpha), ptr(mu), ptr(K),
                                          ptr(X), ptr(U)), "projection")
+        return X, U
+
+    def project_constrained(self, h, x0, alpha, mu, K, u_lo, u_hi, guards):
+        if self._py is not None:
+            return self._py.project_constrained(h, x0, alpha, mu, K, u_lo, u_hi, guards)
+        h, alpha, mu, K, lo, hi = (np.ascontiguousarray(a, float) for a in (h, alpha, mu, K, u_lo, u_hi))
+        G = np.ascontiguousarray(np.asarray(guards, float).reshape(-1, 6))
+        n = len(h)
+        X = np.zeros((n + 1, self.nx)); U = np.zeros((n, self.nu))
+        X[0] = x0
+        rc = self._lib.pk_project_constrained(ctypes.byref(self._ctx), n, ptr(h), ptr(alpha), ptr(mu), ptr(K),
+                                              ptr(lo), ptr(hi), len(G), ptr(G), ptr(X), ptr(U))
+        if rc < 0:
+            raise OutsideConstraints(-rc - 1)
+        self._check(rc, "projection")
         return X, U
 
     # -- extras

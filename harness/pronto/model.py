@@ -15,7 +15,27 @@ import numpy as np
 
 from harness.fmu import ModelEvaluationError
 
-__all__ = ["DiscreteModel", "VectorizedModel", "ModelEvaluationError"]
+__all__ = ["DiscreteModel", "VectorizedModel", "ModelEvaluationError", "OutsideConstraints"]
+
+
+class OutsideConstraints(ModelEvaluationError):
+    """A constrained projection stopped at grid index k: a guard failed at a stage point there (the
+    model was not evaluated at that point)."""
+
+    def __init__(self, k: int) -> None:
+        super().__init__(f"trial left the constraint set (a speed guard) at grid index {k}")
+        self.k = k
+
+
+def guard_values(G: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The guards' values (rows ia, i, i2, i3, lever, bound; barrier.Constraint.guard_row) at z = (x, u)."""
+    z = np.concatenate([x, u])
+    out = np.empty(len(G))
+    for j, (ia, i, i2, i3, lever, bound) in enumerate(G):
+        ia, i, i2, i3 = int(ia), int(i), int(i2), int(i3)
+        out[j] = (z[i] - bound if ia < 0 else
+                  np.cos(z[ia]) * z[i] + np.sin(z[ia]) * (z[i2] + lever * z[i3]) - bound)
+    return out
 
 _FRAC = (0.0, 0.5, 0.5, 1.0)
 _WEIGHT = (1.0, 2.0, 2.0, 1.0)
@@ -45,6 +65,13 @@ class DiscreteModel(ABC):
     def project(self, h: np.ndarray, x0: np.ndarray, alpha: np.ndarray, mu: np.ndarray,
                 K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Projection (19): x_{k+1} = F(x_k, u_k), u_k = mu_k + K_k (alpha_k - x_k); (X (n+1, nx), U (n, nu))."""
+
+
+    def project_constrained(self, h: np.ndarray, x0: np.ndarray, alpha: np.ndarray, mu: np.ndarray, K: np.ndarray,
+                            u_lo: np.ndarray, u_hi: np.ndarray, guards: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Projection (19) with the tracking law saturated to [u_lo, u_hi] and the guards (barrier.py)
+        checked at every RK4 stage point before the model is evaluated there (OutsideConstraints)."""
+        raise NotImplementedError(f"{type(self).__name__} has no constrained projection")
 
 
 class VectorizedModel(DiscreteModel):
@@ -120,4 +147,25 @@ class VectorizedModel(DiscreteModel):
         for k in range(n):
             U[k] = mu[k] + K[k] @ (alpha[k] - X[k])
             X[k + 1] = self._stages(h[k:k + 1], X[k:k + 1], U[k:k + 1])[0][0]
+        return X, U
+
+    def project_constrained(self, h, x0, alpha, mu, K, u_lo, u_hi, guards):
+        h = np.asarray(h, float)
+        n = len(h)
+        G = np.asarray(guards, float).reshape(-1, 6)
+        X = np.zeros((n + 1, self.nx)); U = np.zeros((n, self.nu))
+        X[0] = x0
+        for k in range(n):
+            U[k] = np.clip(mu[k] + K[k] @ (alpha[k] - X[k]), u_lo, u_hi)
+            u, kk = U[k:k + 1], None
+            for s in range(4):
+                xp = X[k] if s == 0 else X[k] + _FRAC[s] * h[k] * kk
+                if len(G) and not np.all(guard_values(G, xp, U[k]) >= 0.0):
+                    raise OutsideConstraints(k)
+                kk = self._eval(self._f, xp[None, :], u)[0]
+                if s == 0:
+                    ksum = kk.copy()
+                else:
+                    ksum += _WEIGHT[s] * kk
+            X[k + 1] = X[k] + h[k] / 6.0 * ksum
         return X, U

@@ -31,15 +31,22 @@ class ProjectionError(RuntimeError):
     """The closed-loop integration left the model's domain."""
 
 
-def project(model: DiscreteModel, h: np.ndarray, x0: np.ndarray, curve: Trajectory, K: np.ndarray) -> Trajectory:
-    """eta = P(curve): equation (19) with (alpha, mu) = (curve.X, curve.U)."""
+def project(model: DiscreteModel, h: np.ndarray, x0: np.ndarray, curve: Trajectory, K: np.ndarray,
+            constraints=None) -> Trajectory:
+    """eta = P(curve): equation (19) with (alpha, mu) = (curve.X, curve.U). With a barrier.ConstraintSet,
+    the tracking law is saturated to its input bounds and its guards are checked at every stage point
+    (a failed guard is a ProjectionError; the model is not evaluated outside them)."""
     n = len(h)
     if curve.X.shape != (n + 1, model.nx) or curve.U.shape[0] < n or curve.U.shape[1] != model.nu:
         raise ValueError(f"curve shapes {curve.X.shape}, {curve.U.shape} do not match a grid of {n + 1} points")
     if K.shape != (n, model.nu, model.nx):
         raise ValueError(f"gain shape {K.shape} does not match ({n}, {model.nu}, {model.nx})")
     try:
-        X, U = model.project(h, np.asarray(x0, float), curve.X, curve.U[:n], K)
+        if constraints is None:
+            X, U = model.project(h, np.asarray(x0, float), curve.X, curve.U[:n], K)
+        else:
+            X, U = model.project_constrained(h, np.asarray(x0, float), curve.X, curve.U[:n], K, constraints.u_lo,
+                                             constraints.u_hi, constraints.guard_array())
     except ModelEvaluationError as exc:
         raise ProjectionError(str(exc)) from exc
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(U))):

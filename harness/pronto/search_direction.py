@@ -25,6 +25,8 @@ positive definite on the tangent space. Where it is not (away from a strict mini
   the solver keeps the one whose Armijo step gives the lower cost (each satisfies the sufficient-decrease
   condition, so the choice keeps the descent method's convergence argument). Costs one more line
   search (projections) on those iterations, little next to the second derivatives.
+- `fallback="lm"`: a Levenberg-Marquardt step whose parameter follows the ratio of actual to predicted
+  decrease (trust_region.py); the exact Newton step wherever the model is positive definite.
 - `fallback="shift"`: inertia correction as in IPOPT (Wachter & Biegler 2006, Sec. 3.1), a
   modified Newton method: the input block of every stage Hessian gets delta * h_k * I, delta the
   smallest of delta_min, 8 delta, 64 delta, ... (starting from a third of the previous iteration's delta)
@@ -49,7 +51,8 @@ SECOND_ORDER = "second-order"
 SHIFTED = "second-order-shifted"
 STAGEWISE = "second-order-stagewise"
 FIRST_ORDER = "first-order"
-FALLBACKS = (FIRST_ORDER, "stagewise", "shift", "best")
+REGULARIZE = "regularize"   # fallback="lm": the solver takes a Levenberg-Marquardt step (trust_region.py)
+FALLBACKS = (FIRST_ORDER, "stagewise", "shift", "best", "lm")
 
 
 @dataclass
@@ -61,6 +64,7 @@ class SearchDirection:
     note: str = ""
     shift: float = 0.0  # delta of the inertia correction (0 unless kind == SHIFTED)
     alternatives: tuple = ()  # fallback="best": other descent directions for the solver to try
+    blocks: tuple | None = None  # fallback="lm": (W2, PN, q, r) of the second-order model
 
 
 def _quadratic(W, PN, Z, V):
@@ -84,7 +88,7 @@ def search_direction(model: DiscreteModel, cost: LeastSquaresCost, traj: Traject
     n = len(h)
     nx, nu = Fz.shape[1], Fz.shape[2] - Fz.shape[1]
     q, r = cost.gradients(traj.X, traj.U)
-    W, PN = cost.hessian_blocks()
+    W, PN = cost.hessian_blocks(traj.X, traj.U)
     note = ""
 
     def descent(Z, V, dg, what):
@@ -100,9 +104,13 @@ def search_direction(model: DiscreteModel, cost: LeastSquaresCost, traj: Traject
         try:                                                            # the exact Newton direction
             Z, V, dg, _ = _solve(Fz, W2, q[:n], r, PN, q[n])
             if descent(Z, V, dg, "second-order"):
-                return SearchDirection(Trajectory(Z, V), dg, _quadratic(W2, PN, Z, V), SECOND_ORDER)
+                return SearchDirection(Trajectory(Z, V), dg, _quadratic(W2, PN, Z, V), SECOND_ORDER,
+                                       blocks=(W2, PN, q, r) if fallback == "lm" else None)
         except lq.NotPositiveDefinite as exc:
             note = f"second-order LQ problem not positive definite at grid index {exc.k} (t = {cost.t[exc.k]:.3f} s)"
+        if fallback == "lm":
+            return SearchDirection(None, float("nan"), float("nan"), REGULARIZE, note.strip("; "),
+                                   blocks=(W2, PN, q, r))
         modified = None
         if fallback in ("stagewise", "best"):                           # first-order only where needed
             try:

@@ -10,13 +10,15 @@ from typing import Callable
 
 import numpy as np
 
+from .barrier import BarrierCost, ConstraintSet
 from .cost import LeastSquaresCost
 from .line_search import armijo
 from .model import DiscreteModel, ModelEvaluationError
 from .projection import ProjectionError, Trajectory, dynamics_residual, project
 from .regulator import RegulatorWeights, lqr_gains
-from .search_direction import (FALLBACKS, FIRST_ORDER, SECOND_ORDER, SearchDirection, optimality_residual,
-                               search_direction)
+from .search_direction import (FALLBACKS, FIRST_ORDER, REGULARIZE, SECOND_ORDER, SearchDirection,
+                               optimality_residual, search_direction)
+from .trust_region import REGULARIZED, LmOptions, LmState, lm_step
 
 
 @dataclass
@@ -39,6 +41,18 @@ class ProntoOptions:
     # projection stays in the model's domain (a curve beyond the tire limit tracked stiffly can spin the
     # car); the iterations then design K about the current trajectory with the regulator as given
     initial_regulator_scales: tuple[float, ...] = (1.0, 0.1, 0.01, 0.001)
+    # fallback="lm" (trust_region.py)
+    lm: LmOptions = field(default_factory=LmOptions)
+    # constraints (barrier.py): a ConstraintSet, or a function of the model giving one (e.g.
+    # barrier.vehicle_constraints); None: unconstrained. The barrier parameter eps starts at barrier_eps0
+    # and, whenever -Dg.zeta < barrier_kappa eps, becomes max(barrier_eps_min, min(barrier_shrink eps,
+    # eps^1.5)) (the monotone rule of IPOPT); convergence needs eps = barrier_eps_min.
+    constraints: object = None
+    barrier_eps0: float = 1e-4
+    barrier_eps_min: float = 1e-9
+    barrier_shrink: float = 0.1
+    barrier_kappa: float = 10.0
+    barrier_delta: float = 1e-2
 
     def __post_init__(self) -> None:
         if self.direction not in (SECOND_ORDER, FIRST_ORDER):
@@ -49,6 +63,9 @@ class ProntoOptions:
             raise ValueError("initial_regulator_scales must be positive factors")
         if not (self.tol > 0 and self.max_iter >= 0 and 0 < self.armijo_c < 1 and 0 < self.armijo_beta < 1):
             raise ValueError("invalid PRONTO options")
+        if not (0 < self.barrier_eps_min <= self.barrier_eps0 and 0 < self.barrier_shrink < 1
+                and self.barrier_kappa > 0 and self.barrier_delta > 0):
+            raise ValueError("invalid barrier options: need 0 < eps_min <= eps0, 0 < shrink < 1, kappa, delta > 0")
 
 
 @dataclass
@@ -75,6 +92,9 @@ class ProntoResult:
     status: str = ""
     optimality: float = float("nan")
     residual: float = float("nan")
+    least_squares_cost: float = float("nan")   # h at the result (cost: g with the barrier term, if any)
+    barrier_eps: float = 0.0                    # the final barrier parameter (0: unconstrained)
+    constraint_margins: dict = field(default_factory=dict)  # smallest raw value of each constraint
 
     def log_rows(self) -> list[dict]:
         return [asdict(r) for r in self.log]
@@ -97,6 +117,13 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
         raise ValueError("the initial curve contains NaN or inf")
     curve = Trajectory(np.asarray(initial.X, float), np.asarray(initial.U[:n], float))
     regulator = regulator.validated(model.nx, model.nu)
+    cs = opt.constraints(model) if callable(opt.constraints) else opt.constraints
+    if cs is not None:
+        if not isinstance(cs, ConstraintSet) or (cs.nx, cs.nu) != (model.nx, model.nu):
+            raise ValueError("constraints must be a barrier.ConstraintSet for the model's states and inputs")
+        base_cost = cost
+        eps = opt.barrier_eps0
+        cost = BarrierCost(base_cost, cs, eps, opt.barrier_delta)
 
     # xi_0 = P(initial), K designed about the initial curve
     _, Fz = model.linearize(h, curve.X[:n], curve.U)
@@ -104,7 +131,8 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     for j, scale in enumerate(opt.initial_regulator_scales):
         try:
             traj = project(model, h, x0, curve,
-                           lqr_gains(Fz, h, RegulatorWeights(scale * regulator.Q, regulator.R, scale * regulator.P1)))
+                           lqr_gains(Fz, h, RegulatorWeights(scale * regulator.Q, regulator.R, scale * regulator.P1)),
+                           cs)
             break
         except ProjectionError as exc:
             if j == len(opt.initial_regulator_scales) - 1:
@@ -115,8 +143,13 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     log: list[IterationRecord] = []
     status, converged, K = "maximum iterations", False, None
     shift = 0.0
+    lm_state = LmState()
+    eps_note = ""
     for i in range(opt.max_iter + 1):
         t0 = time.perf_counter()
+        if cs is not None and cost.delta > 0 and cost.feasible(traj.X, traj.U):
+            cost.delta = 0.0                       # inside: the exact log barrier from now on
+            g = cost.value(traj.X, traj.U)
         try:
             _, Fz = model.linearize(h, traj.X[:n], traj.U)
             K = lqr_gains(Fz, h, regulator)                       # design K defining P about xi_i
@@ -127,7 +160,22 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             status = f"model evaluation failed: {exc}"
             break
         shift = d.shift or shift   # IPOPT keeps the last nonzero delta
-        if -d.dg < opt.tol:
+        if cs is not None and eps > opt.barrier_eps_min and d.kind != REGULARIZE and -d.dg < max(opt.tol, opt.barrier_kappa * eps):
+            # the barrier problem is solved to ~eps: decrease eps and recompute the direction
+            eps = max(opt.barrier_eps_min, min(opt.barrier_shrink * eps, eps ** 1.5))
+            if eps <= opt.barrier_eps_min * (1 + 1e-9):
+                eps = opt.barrier_eps_min
+            cost.eps = eps
+            g = cost.value(traj.X, traj.U)
+            eps_note = f"barrier parameter decreased to {eps:.3g}"
+            try:
+                d = search_direction(model, cost, traj, Fz, K, kind=opt.direction, rel_step=opt.hessian_rel_step,
+                                     central=opt.hessian_central, fallback=opt.fallback, shift_prev=shift,
+                                     shift_min=opt.shift_min, shift_max=opt.shift_max)
+            except ModelEvaluationError as exc:
+                status = f"model evaluation failed: {exc}"
+                break
+        if -d.dg < opt.tol and (cs is None or eps <= opt.barrier_eps_min):
             rec = IterationRecord(i, g, d.dg, 0.0, d.kind, 0, time.perf_counter() - t0, d.note, d.shift)
             log.append(rec)
             if callback:
@@ -137,11 +185,28 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
         if i == opt.max_iter:
             log.append(IterationRecord(i, g, d.dg, 0.0, d.kind, 0, time.perf_counter() - t0, d.note, d.shift))
             break
-        ls = armijo(model, cost, x0, traj, g, d.zeta, d.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
-                    max_backtracks=opt.max_backtracks)
+        if d.kind == REGULARIZE:
+            ls = None
+        else:
+            ls = armijo(model, cost, x0, traj, g, d.zeta, d.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
+                        max_backtracks=opt.max_backtracks, constraints=cs)
+        if d.blocks is not None and (ls is None or ls.traj is None):
+            # fallback="lm": the model is indefinite (or the Newton step found no decrease): Levenberg-Marquardt
+            W2, PN, q, r = d.blocks
+            st = lm_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, lm_state, opt.lm, cs)
+            if st is not None:
+                d = SearchDirection(st.zeta, st.dg, st.d2g, REGULARIZED, (d.note + "; " + st.note).strip("; "), st.lam)
+                ls = st.result
+            else:                                         # no lambda worked: the first-order direction
+                d0 = search_direction(model, cost, traj, Fz, K, kind=FIRST_ORDER)
+                d = SearchDirection(d0.zeta, d0.dg, d0.d2g, FIRST_ORDER,
+                                    (d.note + "; no Levenberg-Marquardt step up to lambda "
+                                     f"{opt.lm.lam_max:g}: first-order direction").strip("; "))
+                ls = armijo(model, cost, x0, traj, g, d.zeta, d.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
+                            max_backtracks=opt.max_backtracks, constraints=cs)
         for alt in d.alternatives:          # fallback="best": keep the direction whose step ends lower
             ls_alt = armijo(model, cost, x0, traj, g, alt.zeta, alt.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
-                            max_backtracks=opt.max_backtracks)
+                            max_backtracks=opt.max_backtracks, constraints=cs)
             if ls_alt.traj is not None and (ls.traj is None or ls_alt.cost < ls.cost):
                 d = SearchDirection(alt.zeta, alt.dg, alt.d2g, alt.kind,
                                     alt.note + f"; chosen over the {d.kind} direction (cost {ls.cost:.6g})", alt.shift)
@@ -153,6 +218,8 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
         note = d.note + (f"; {ls.failures} trial projection(s) left the model's domain" if ls.failures else "")
         if i == 0 and first_note:
             note = first_note + "; " + note
+        if eps_note:
+            note, eps_note = "; ".join(x for x in (eps_note, note.strip("; ")) if x), ""
         rec = IterationRecord(i, g, d.dg, ls.gamma, d.kind, ls.backtracks, time.perf_counter() - t0,
                               note.strip("; "), d.shift)
         log.append(rec)
@@ -163,6 +230,13 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             break
         traj, g = ls.traj, ls.cost
     res = ProntoResult(traj, g, converged, len([r for r in log if r.step > 0]), log, K, status)
+    if cs is not None:
+        res.least_squares_cost = base_cost.value(traj.X, traj.U)
+        res.barrier_eps = eps
+        res.constraint_margins = cs.violations(traj.X, traj.U)
+        cost = base_cost
+    else:
+        res.least_squares_cost = g
     try:
         _, Fz = model.linearize(h, traj.X[:n], traj.U)
         res.optimality = optimality_residual(cost, traj, Fz)

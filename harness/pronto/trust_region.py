@@ -1,0 +1,109 @@
+"""Regularized Newton steps where the second-order model is indefinite (fallback="lm").
+
+At xi_i the second-order LQ problem min Dg.zeta + 1/2 D2g(zeta, zeta) is tried first as it is: where it is
+positive definite (its Riccati recursion succeeds) and zeta a descent direction, the step is the exact
+Newton step with the Armijo line search (line_search.py), so the local quadratic convergence is kept.
+Where it is not, a Levenberg-Marquardt step: the input block of each stage Hessian gets lambda h_k R
+(R the cost's input weight, so lambda is scale free), zeta_lambda the minimizer of the regularized model
+(positive definite once lambda is large enough: it exceeds the exact model by lambda sum h_k |v_k|_R^2),
+and the full step P(xi + zeta_lambda) is judged by the ratio
+
+    rho = (g(xi) - g(P(xi + zeta_lambda))) / pred,   pred = -(Dg.zeta + 1/2 D2g(zeta, zeta)) > 0
+
+of the actual to the predicted decrease (pred with the exact, unregularized second variation; for the
+LM step pred = 1/2 zeta^T (H + lambda D) zeta + 1/2 lambda zeta^T D zeta > 0). rho >= eta accepts the step
+and updates lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) (Nielsen's rule: smaller after good agreement,
+up to twice as large after poor); rho < eta (or a trial that leaves the domain) rejects it and re-solves
+with lambda <- nu lambda, nu <- 2 nu. A re-solve costs one Riccati sweep and one projection, no new
+second derivatives. lambda is remembered across iterations (LmState).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import lq
+from .line_search import LineSearchResult, starts_feasible, trial_cost
+from .projection import Trajectory
+
+REGULARIZED = "second-order-regularized"
+
+
+@dataclass
+class LmState:
+    lam: float = 0.0     # the last accepted lambda (0: none yet)
+    nu: float = 2.0
+
+
+@dataclass
+class LmOptions:
+    lam_min: float = 1e-3
+    lam_max: float = 1e10
+    eta: float = 1e-4          # smallest accepted ratio of actual to predicted decrease
+    max_trials: int = 25       # projections per iteration
+
+
+def update_lambda(lam: float, rho: float) -> float:
+    """Nielsen's update after an accepted step with ratio rho."""
+    return lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+
+
+def input_scaling(cost) -> np.ndarray:
+    """D_k = h_k R (n, nu, nu): the cost's input Hessian block (without a barrier's terms)."""
+    base = getattr(cost, "base", cost)
+    return cost.h[:, None, None] * base.R[None, :, :]
+
+
+@dataclass
+class LmStep:
+    zeta: Trajectory
+    dg: float
+    d2g: float          # exact second variation along zeta
+    lam: float
+    rho: float
+    result: LineSearchResult
+    note: str
+
+
+def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, state: LmState,
+            opts: LmOptions | None = None, constraints=None) -> LmStep | None:
+    """The accepted regularized step from traj, or None if no lambda up to lam_max gave one."""
+    from .search_direction import _quadratic
+    opts = opts or LmOptions()
+    n, nx, nz = Fz.shape
+    D = input_scaling(cost)
+    lam = max(state.lam, opts.lam_min)
+    trials = failures = sweeps = 0
+    keep = starts_feasible(cost, traj)
+    while lam <= opts.lam_max and trials < opts.max_trials:
+        Wd = W2.copy()
+        Wd[:, nx:, nx:] += lam * D
+        sweeps += 1
+        try:
+            sol = lq.backward(Fz, Wd, q[:n], r, PN, q[n])
+        except lq.NotPositiveDefinite:
+            lam *= 4.0
+            continue
+        Z, V = lq.forward(Fz, sol)
+        dg = float(np.sum(q[:n] * Z[:-1]) + q[n] @ Z[-1] + np.sum(r * V))
+        if not dg < 0:
+            lam *= 4.0
+            continue
+        d2 = _quadratic(W2, PN, Z, V)
+        pred = -(dg + 0.5 * d2)
+        trials += 1
+        eta, g1 = trial_cost(model, cost, x0, Trajectory(traj.X + Z, traj.U + V), K, constraints, keep)
+        failures += eta is None
+        rho = (g0 - g1) / pred if np.isfinite(g1) else -np.inf
+        if rho >= opts.eta:
+            state.lam, state.nu = update_lambda(lam, rho), 2.0
+            note = (f"Levenberg-Marquardt step: input Hessian + {lam:.3g} h R, ratio actual/predicted decrease "
+                    f"{rho:.3g}, {trials - 1} rejected trial(s), {sweeps} Riccati sweep(s)")
+            return LmStep(Trajectory(Z, V), dg, d2, lam, rho,
+                          LineSearchResult(1.0, eta, g1, trials - 1, failures), note)
+        lam *= state.nu
+        state.nu *= 2.0
+    state.nu = 2.0
+    state.lam = min(lam, opts.lam_max)
+    return None
