@@ -3,16 +3,17 @@
 At xi_i the second-order LQ problem min Dg.zeta + 1/2 D2g(zeta, zeta) is tried first as it is: where it is
 positive definite (its Riccati recursion succeeds) and zeta a descent direction, the step is the exact
 Newton step with the Armijo line search (line_search.py), so the local quadratic convergence is kept.
-Where it is not, a Levenberg-Marquardt step: the input block of each stage Hessian gets lambda h_k R
-(R the cost's input weight, so lambda is scale free), zeta_lambda the minimizer of the regularized model
-(positive definite once lambda is large enough: it exceeds the exact model by lambda sum h_k |v_k|_R^2),
-and the full step P(xi + zeta_lambda) is judged by the ratio
+Where it is not, a Levenberg-Marquardt step: the input block of each stage Hessian gets lambda h_k I
+(as IPOPT's inertia correction; LmOptions.scaling="cost": lambda h_k R, R the cost's input weight). The
+model M + lambda D, M the exact second variation, is positive definite on the tangent space once lambda
+is large enough (it exceeds M by lambda sum h_k v_k^T D v_k; lambda is raised x4 until the Riccati sweep
+succeeds). zeta_lambda minimizes Dg.zeta + 1/2 zeta^T (M + lambda D) zeta, and the full step
+P(xi + zeta_lambda) is judged by the ratio
 
-    rho = (g(xi) - g(P(xi + zeta_lambda))) / pred,   pred = -(Dg.zeta + 1/2 D2g(zeta, zeta)) > 0
+    rho = (g(xi) - g(P(xi + zeta_lambda))) / pred,   pred = -(Dg.zeta + 1/2 zeta^T M zeta) > 0
 
-of the actual to the predicted decrease (pred with the exact, unregularized second variation; for the
-LM step pred = 1/2 zeta^T (H + lambda D) zeta + 1/2 lambda zeta^T D zeta > 0). rho >= eta accepts the step
-and updates lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) (Nielsen's rule: smaller after good agreement,
+of the actual to the predicted decrease (pred = 1/2 zeta^T (M + lambda D) zeta + 1/2 lambda zeta^T D zeta).
+rho >= eta accepts the step and updates lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) (Nielsen's rule: smaller after good agreement,
 up to twice as large after poor); rho < eta (or a trial that leaves the domain) rejects it and re-solves
 with lambda <- nu lambda, nu <- 2 nu. A re-solve costs one Riccati sweep and one projection, no new
 second derivatives. lambda is remembered across iterations (LmState).
@@ -42,6 +43,7 @@ class LmOptions:
     lam_max: float = 1e10
     eta: float = 1e-4          # smallest accepted ratio of actual to predicted decrease
     max_trials: int = 25       # projections per iteration
+    scaling: str = "identity"  # D_k = h_k I ("identity", as IPOPT's inertia correction) or h_k R ("cost")
 
 
 def update_lambda(lam: float, rho: float) -> float:
@@ -49,10 +51,11 @@ def update_lambda(lam: float, rho: float) -> float:
     return lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
 
 
-def input_scaling(cost) -> np.ndarray:
-    """D_k = h_k R (n, nu, nu): the cost's input Hessian block (without a barrier's terms)."""
+def input_scaling(cost, scaling: str = "identity") -> np.ndarray:
+    """D_k (n, nu, nu): h_k I, or h_k R the cost's input Hessian block (without a barrier's terms)."""
     base = getattr(cost, "base", cost)
-    return cost.h[:, None, None] * base.R[None, :, :]
+    M = base.R if scaling == "cost" else np.eye(base.nu)
+    return cost.h[:, None, None] * M[None, :, :]
 
 
 @dataclass
@@ -72,7 +75,7 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
     from .search_direction import _quadratic
     opts = opts or LmOptions()
     n, nx, nz = Fz.shape
-    D = input_scaling(cost)
+    D = input_scaling(cost, opts.scaling)
     lam = max(state.lam, opts.lam_min)
     trials = failures = sweeps = 0
     keep = starts_feasible(cost, traj)
@@ -85,12 +88,13 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         except lq.NotPositiveDefinite:
             lam *= 4.0
             continue
+        Wm = W2
         Z, V = lq.forward(Fz, sol)
         dg = float(np.sum(q[:n] * Z[:-1]) + q[n] @ Z[-1] + np.sum(r * V))
         if not dg < 0:
             lam *= 4.0
             continue
-        d2 = _quadratic(W2, PN, Z, V)
+        d2 = _quadratic(Wm, PN, Z, V)
         pred = -(dg + 0.5 * d2)
         trials += 1
         eta, g1 = trial_cost(model, cost, x0, Trajectory(traj.X + Z, traj.U + V), K, constraints, keep)
@@ -98,8 +102,8 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         rho = (g0 - g1) / pred if np.isfinite(g1) else -np.inf
         if rho >= opts.eta:
             state.lam, state.nu = update_lambda(lam, rho), 2.0
-            note = (f"Levenberg-Marquardt step: input Hessian + {lam:.3g} h R, ratio actual/predicted decrease "
-                    f"{rho:.3g}, {trials - 1} rejected trial(s), {sweeps} Riccati sweep(s)")
+            note = (f"Levenberg-Marquardt step: input Hessian + {lam:.3g} h D, ratio actual/predicted decrease {rho:.3g}, {trials - 1} rejected trial(s), "
+                    f"{sweeps} Riccati sweep(s)")
             return LmStep(Trajectory(Z, V), dg, d2, lam, rho,
                           LineSearchResult(1.0, eta, g1, trials - 1, failures), note)
         lam *= state.nu
