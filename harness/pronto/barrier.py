@@ -2,10 +2,11 @@
 
 Constraints c_j(x, u) >= 0 on the stage points z_k = (x_k, u_k) (u_k held over [t_k, t_{k+1})):
 
-- input bounds lo_i <= u_i <= hi_i (the FMU's variable ranges, e.g. |kappa| <= 1, and a steering
-  limit |delta| <= delta_max): the projection saturates the tracking law,
-  u_k = sat(mu_k + K_k (alpha_k - x_k)) (Hauser & Saccon's saturated projection), so every
-  projected trajectory satisfies them whatever the trial curve;
+- input bounds lo_i <= u_i <= hi_i: those the model cannot be evaluated beyond (the FMU's variable
+  ranges, |kappa| <= 1) are saturated in the projection, u_k = sat(mu_k + K_k (alpha_k - x_k)), so every
+  projected trajectory satisfies them whatever the trial curve; the others (a steering limit
+  |delta| <= delta_max) are barrier terms only (saturating them too would make P non-smooth on every
+  trajectory that touches them, and a curve started beyond them would stall there);
 - speed bounds ("guards"), v_x >= v_lim and the front contact point's speed along the steered wheel
   cos(delta) v_x + sin(delta) (v_y + L psi_dot) >= v_lim (the FMU refuses below v_min): the
   projection checks them at every RK4 stage point before the FMU is evaluated there and stops with a
@@ -166,16 +167,17 @@ def vehicle_constraints(model, steering_limit: float = DEFAULT_STEERING_LIMIT,
     par = {n: _parameter(model, n) for n in ("v_min", "a", "b")}
     v_lim = (1.0 + speed_margin) * par["v_min"]
     lever = par["a"] + par["b"]
-    lo, hi = model.bounds[0][nx:].copy(), model.bounds[1][nx:].copy()
+    sat_lo, sat_hi = model.bounds[0][nx:].copy(), model.bounds[1][nx:].copy()   # the FMU's ranges: saturated
+    lo, hi = sat_lo.copy(), sat_hi.copy()
     j = model.input_names.index("delta")
-    lo[j], hi[j] = max(lo[j], -steering_limit), min(hi[j], steering_limit)
+    lo[j], hi[j] = max(lo[j], -steering_limit), min(hi[j], steering_limit)      # the steering limit: barrier only
     cs = bounds_constraints(nx, nu, lo, hi, model.input_names)
     iv, iy, ir, ia = (names.index(n) for n in need)
     scale = max(par["v_min"], 1.0)
     guards = (Constraint(f"v_x >= {v_lim:g}", LINEAR, iv, v_lim, scale),
               Constraint(f"front wheel speed >= {v_lim:g}", WHEEL_SPEED, iv, v_lim, scale, ia=ia, i2=iy, i3=ir,
                          lever=lever))
-    return ConstraintSet(nx, nu, lo, hi, cs.barrier + guards, guards, cs.description + [g.name for g in guards])
+    return ConstraintSet(nx, nu, sat_lo, sat_hi, cs.barrier + guards, guards, cs.description + [g.name for g in guards])
 
 
 # ---------------------------------------------------------------------------------- the barrier

@@ -122,3 +122,55 @@ def costate(Fz: np.ndarray, K: np.ndarray, q: np.ndarray, r: np.ndarray, qN: np.
         bl = B.T @ Lam[k + 1] + r[k]
         Lam[k] = A.T @ Lam[k + 1] + q[k] - K[k].T @ bl
     return Lam
+
+
+def backward_shifted(Fz: np.ndarray, W: np.ndarray, q: np.ndarray, r: np.ndarray, PN: np.ndarray,
+                     qN: np.ndarray, D: np.ndarray, margin: float = 1.0) -> tuple[LqSolution, np.ndarray]:
+    """The Riccati sweep with a stagewise modification: at a stage whose input block H_uu has a generalized
+    eigenvalue (relative to D_uu, positive definite) below `margin`, W_k gets mu_k D_k with the smallest mu_k
+    that lifts it to `margin`; the other stages are exact. The modified problem is positive definite (every
+    stage's input block is: the Riccati criterion). Returns the solution and mu (n,)."""
+    n, nx, nz = Fz.shape
+    nu = nz - nx
+    G = np.zeros((n, nu, nx)); g = np.zeros((n, nu))
+    P = np.zeros((n + 1, nx, nx)); p = np.zeros((n + 1, nx))
+    mu = np.zeros(n)
+    P[n] = PN; p[n] = qN
+    with np.errstate(over="ignore", invalid="ignore"):   # a blow-up ends as NotPositiveDefinite below
+        _shifted_sweep(Fz, W, q, r, D, margin, G, g, P, p, mu)
+    return LqSolution(G, g, P, p), mu
+
+
+def _shifted_sweep(Fz, W, q, r, D, margin, G, g, P, p, mu) -> None:
+    n, nx, nz = Fz.shape
+    for k in range(n - 1, -1, -1):
+        A, B = Fz[k, :, :nx], Fz[k, :, nx:]
+        PA, PB = P[k + 1] @ A, P[k + 1] @ B
+        Wk = W[k]
+        Huu = Wk[nx:, nx:] + B.T @ PB
+        Huu = 0.5 * (Huu + Huu.T)
+        Duu = D[k, nx:, nx:]
+        Li = np.linalg.inv(np.linalg.cholesky(Duu))
+        ev = np.linalg.eigvalsh(Li @ Huu @ Li.T)
+        if not np.all(np.isfinite(ev)):
+            raise NotPositiveDefinite(k)
+        floor = max(margin, 1e-8 * np.abs(ev).max())   # the smallest eigenvalue after the shift
+        if ev.min() < floor:
+            mu[k] = floor - ev.min()
+            Wk = Wk + mu[k] * D[k]
+            Huu = Huu + mu[k] * Duu
+        Hxx = Wk[:nx, :nx] + A.T @ PA
+        Hux = Wk[nx:, :nx] + B.T @ PA
+        gx = q[k] + A.T @ p[k + 1]
+        gu = r[k] + B.T @ p[k + 1]
+        try:
+            L = np.linalg.cholesky(0.5 * (Huu + Huu.T))
+        except np.linalg.LinAlgError:
+            raise NotPositiveDefinite(k) from None
+        sol = np.linalg.solve(L.T, np.linalg.solve(L, np.column_stack([Hux, gu])))
+        G[k], g[k] = sol[:, :nx], sol[:, nx]
+        Pk = Hxx - Hux.T @ G[k]
+        P[k] = 0.5 * (Pk + Pk.T)
+        p[k] = gx - Hux.T @ g[k]
+        if not (np.all(np.isfinite(P[k])) and np.all(np.isfinite(p[k]))):
+            raise NotPositiveDefinite(k)

@@ -3,16 +3,18 @@
 At xi_i the second-order LQ problem min Dg.zeta + 1/2 D2g(zeta, zeta) is tried first as it is: where it is
 positive definite (its Riccati recursion succeeds) and zeta a descent direction, the step is the exact
 Newton step with the Armijo line search (line_search.py), so the local quadratic convergence is kept.
-Where it is not, a Levenberg-Marquardt step: the input block of each stage Hessian gets lambda h_k I
-(as IPOPT's inertia correction; LmOptions.scaling="cost": lambda h_k R, R the cost's input weight). The
-model M + lambda D, M the exact second variation, is positive definite on the tangent space once lambda
-is large enough (it exceeds M by lambda sum h_k v_k^T D v_k; lambda is raised x4 until the Riccati sweep
-succeeds). zeta_lambda minimizes Dg.zeta + 1/2 zeta^T (M + lambda D) zeta, and the full step
-P(xi + zeta_lambda) is judged by the ratio
+Where it is not, a Levenberg-Marquardt step: zeta_lambda minimizes Dg.zeta + 1/2 zeta^T (M + lambda D) zeta,
+M the exact second variation and D, by default, the cost's Hessian W (the Gauss-Newton model of the
+first-order direction; LmOptions.scaling "identity": lambda h_k I on the input blocks, as IPOPT's inertia
+correction). M + lambda W = (1 + lambda) (W + (M - W) / (1 + lambda)): lambda moves the step from the
+exact Newton step (lambda = 0) towards the Gauss-Newton step shortened by 1 / (1 + lambda), a trust
+region in the Gauss-Newton metric; it is positive definite on the tangent space once lambda is large
+enough (W is; lambda is raised x4 until the Riccati sweep succeeds). The full step P(xi + zeta_lambda)
+is judged by the ratio
 
     rho = (g(xi) - g(P(xi + zeta_lambda))) / pred,   pred = -(Dg.zeta + 1/2 zeta^T M zeta) > 0
 
-of the actual to the predicted decrease (pred = 1/2 zeta^T (M + lambda D) zeta + 1/2 lambda zeta^T D zeta).
+of the actual to the predicted decrease (pred = 1/2 zeta^T (M + lambda D) zeta + 1/2 lambda zeta^T D zeta > 0).
 rho >= eta accepts the step and updates lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) (Nielsen's rule: smaller after good agreement,
 up to twice as large after poor); rho < eta (or a trial that leaves the domain) rejects it and re-solves
 with lambda <- nu lambda, nu <- 2 nu. A re-solve costs one Riccati sweep and one projection, no new
@@ -43,7 +45,11 @@ class LmOptions:
     lam_max: float = 1e10
     eta: float = 1e-4          # smallest accepted ratio of actual to predicted decrease
     max_trials: int = 25       # projections per iteration
-    scaling: str = "identity"  # D_k = h_k I ("identity", as IPOPT's inertia correction) or h_k R ("cost")
+    stagewise: bool = True     # shift only the stages that are not positive definite (lq.backward_shifted)
+    # the regularization: "gauss-newton" (lambda times the cost's Hessian W, the Gauss-Newton metric, on
+    # every block), "identity" (lambda h_k I on the input blocks, as IPOPT's inertia correction) or "cost"
+    # (lambda h_k R on the input blocks)
+    scaling: str = "identity"
 
 
 def update_lambda(lam: float, rho: float) -> float:
@@ -51,11 +57,18 @@ def update_lambda(lam: float, rho: float) -> float:
     return lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
 
 
-def input_scaling(cost, scaling: str = "identity") -> np.ndarray:
-    """D_k (n, nu, nu): h_k I, or h_k R the cost's input Hessian block (without a barrier's terms)."""
+def scaling_blocks(cost, traj: Trajectory, nx: int, scaling: str = "gauss-newton") -> tuple[np.ndarray, np.ndarray]:
+    """(D (n, nz, nz), D_N (nx, nx)) of the regularization lambda D."""
+    if scaling == "gauss-newton":
+        return cost.hessian_blocks(traj.X, traj.U)
+    if scaling not in ("identity", "cost"):
+        raise ValueError(f"LM scaling must be 'gauss-newton', 'identity' or 'cost', got {scaling!r}")
     base = getattr(cost, "base", cost)
     M = base.R if scaling == "cost" else np.eye(base.nu)
-    return cost.h[:, None, None] * M[None, :, :]
+    n, nz = len(cost.h), nx + base.nu
+    D = np.zeros((n, nz, nz))
+    D[:, nx:, nx:] = cost.h[:, None, None] * M[None, :, :]
+    return D, np.zeros((nx, nx))
 
 
 @dataclass
@@ -63,7 +76,7 @@ class LmStep:
     zeta: Trajectory
     dg: float
     d2g: float          # exact second variation along zeta
-    lam: float
+    lam: float          # the size of the regularization: lambda + the largest stage shift mu_k
     rho: float
     result: LineSearchResult
     note: str
@@ -75,24 +88,27 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
     from .search_direction import _quadratic
     opts = opts or LmOptions()
     n, nx, nz = Fz.shape
-    D = input_scaling(cost, opts.scaling)
-    lam = max(state.lam, opts.lam_min)
+    D, DN = scaling_blocks(cost, traj, nx, opts.scaling)
+    lam = max(state.lam, opts.lam_min) if not opts.stagewise else state.lam
     trials = failures = sweeps = 0
     keep = starts_feasible(cost, traj)
     while lam <= opts.lam_max and trials < opts.max_trials:
-        Wd = W2.copy()
-        Wd[:, nx:, nx:] += lam * D
+        Wd = W2 + lam * D
         sweeps += 1
         try:
-            sol = lq.backward(Fz, Wd, q[:n], r, PN, q[n])
+            if opts.stagewise:
+                sol, mu = lq.backward_shifted(Fz, Wd, q[:n], r, PN + lam * DN, q[n], D)
+                Wm = W2 + mu[:, None, None] * D
+            else:
+                sol, mu = lq.backward(Fz, Wd, q[:n], r, PN + lam * DN, q[n]), np.zeros(n)
+                Wm = W2
         except lq.NotPositiveDefinite:
-            lam *= 4.0
+            lam = max(4.0 * lam, opts.lam_min)
             continue
-        Wm = W2
         Z, V = lq.forward(Fz, sol)
         dg = float(np.sum(q[:n] * Z[:-1]) + q[n] @ Z[-1] + np.sum(r * V))
         if not dg < 0:
-            lam *= 4.0
+            lam = max(4.0 * lam, opts.lam_min)
             continue
         d2 = _quadratic(Wm, PN, Z, V)
         pred = -(dg + 0.5 * d2)
@@ -102,11 +118,11 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         rho = (g0 - g1) / pred if np.isfinite(g1) else -np.inf
         if rho >= opts.eta:
             state.lam, state.nu = update_lambda(lam, rho), 2.0
-            note = (f"Levenberg-Marquardt step: input Hessian + {lam:.3g} h D, ratio actual/predicted decrease {rho:.3g}, {trials - 1} rejected trial(s), "
+            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({opts.scaling}), {np.count_nonzero(mu)} stage(s) shifted (max {mu.max():.3g} D), ratio actual/predicted decrease {rho:.3g}, {trials - 1} rejected trial(s), "
                     f"{sweeps} Riccati sweep(s)")
-            return LmStep(Trajectory(Z, V), dg, d2, lam, rho,
+            return LmStep(Trajectory(Z, V), dg, d2, lam + float(mu.max()), rho,
                           LineSearchResult(1.0, eta, g1, trials - 1, failures), note)
-        lam *= state.nu
+        lam = max(lam * state.nu, opts.lam_min)
         state.nu *= 2.0
     state.nu = 2.0
     state.lam = min(lam, opts.lam_max)
