@@ -188,3 +188,4 @@ def test_vehicle_hairpin_section_beyond_the_fold_without_fmu_refusals():
         assert all(v > 0 for name, v in m.items() if "speed" in name or "v_x" in name), m   # the guards
     finally:
         model.close()
+

@@ -45,7 +45,6 @@ class LmOptions:
     lam_max: float = 1e10
     eta: float = 1e-4          # smallest accepted ratio of actual to predicted decrease
     max_trials: int = 25       # projections per iteration
-    stagewise: bool = True     # shift only the stages that are not positive definite (lq.backward_shifted)
     # the regularization: "gauss-newton" (lambda times the cost's Hessian W, the Gauss-Newton metric, on
     # every block), "identity" (lambda h_k I on the input blocks, as IPOPT's inertia correction) or "cost"
     # (lambda h_k R on the input blocks)
@@ -76,7 +75,7 @@ class LmStep:
     zeta: Trajectory
     dg: float
     d2g: float          # exact second variation along zeta
-    lam: float          # the size of the regularization: lambda + the largest stage shift mu_k
+    lam: float
     rho: float
     result: LineSearchResult
     note: str
@@ -89,19 +88,14 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
     opts = opts or LmOptions()
     n, nx, nz = Fz.shape
     D, DN = scaling_blocks(cost, traj, nx, opts.scaling)
-    lam = max(state.lam, opts.lam_min) if not opts.stagewise else state.lam
+    lam = max(state.lam, opts.lam_min)
     trials = failures = sweeps = 0
     keep = starts_feasible(cost, traj)
     while lam <= opts.lam_max and trials < opts.max_trials:
         Wd = W2 + lam * D
         sweeps += 1
         try:
-            if opts.stagewise:
-                sol, mu = lq.backward_shifted(Fz, Wd, q[:n], r, PN + lam * DN, q[n], D)
-                Wm = W2 + mu[:, None, None] * D
-            else:
-                sol, mu = lq.backward(Fz, Wd, q[:n], r, PN + lam * DN, q[n]), np.zeros(n)
-                Wm = W2
+            sol = lq.backward(Fz, Wd, q[:n], r, PN + lam * DN, q[n])
         except lq.NotPositiveDefinite:
             lam = max(4.0 * lam, opts.lam_min)
             continue
@@ -110,7 +104,7 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         if not dg < 0:
             lam = max(4.0 * lam, opts.lam_min)
             continue
-        d2 = _quadratic(Wm, PN, Z, V)
+        d2 = _quadratic(W2, PN, Z, V)
         pred = -(dg + 0.5 * d2)
         trials += 1
         eta, g1 = trial_cost(model, cost, x0, Trajectory(traj.X + Z, traj.U + V), K, constraints, keep)
@@ -118,9 +112,9 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         rho = (g0 - g1) / pred if np.isfinite(g1) else -np.inf
         if rho >= opts.eta:
             state.lam, state.nu = update_lambda(lam, rho), 2.0
-            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({opts.scaling}), {np.count_nonzero(mu)} stage(s) shifted (max {mu.max():.3g} D), ratio actual/predicted decrease {rho:.3g}, {trials - 1} rejected trial(s), "
+            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({opts.scaling}), ratio actual/predicted decrease {rho:.3g}, {trials - 1} rejected trial(s), "
                     f"{sweeps} Riccati sweep(s)")
-            return LmStep(Trajectory(Z, V), dg, d2, lam + float(mu.max()), rho,
+            return LmStep(Trajectory(Z, V), dg, d2, lam, rho,
                           LineSearchResult(1.0, eta, g1, trials - 1, failures), note)
         lam = max(lam * state.nu, opts.lam_min)
         state.nu *= 2.0
