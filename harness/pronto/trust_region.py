@@ -4,13 +4,10 @@ At xi_i the second-order LQ problem min Dg.zeta + 1/2 D2g(zeta, zeta) is tried f
 positive definite (its Riccati recursion succeeds) and zeta a descent direction, the step is the exact
 Newton step with the Armijo line search (line_search.py), so the local quadratic convergence is kept.
 Where it is not, a Levenberg-Marquardt step: zeta_lambda minimizes Dg.zeta + 1/2 zeta^T (M + lambda D) zeta,
-M the exact second variation and D, by default, the cost's Hessian W (the Gauss-Newton model of the
-first-order direction; LmOptions.scaling "identity": lambda h_k I on the input blocks, as IPOPT's inertia
-correction). M + lambda W = (1 + lambda) (W + (M - W) / (1 + lambda)): lambda moves the step from the
-exact Newton step (lambda = 0) towards the Gauss-Newton step shortened by 1 / (1 + lambda), a trust
-region in the Gauss-Newton metric; it is positive definite on the tangent space once lambda is large
-enough (W is; lambda is raised x4 until the Riccati sweep succeeds). The full step P(xi + zeta_lambda)
-is judged by the ratio
+M the exact second variation and D = h_k I on the input blocks (as IPOPT's inertia correction;
+LmOptions.scaling="cost": h_k R, R the cost's input weight). M + lambda D is positive definite on the
+tangent space once lambda is large enough (it exceeds M by lambda sum h_k v_k^T v_k); lambda is raised
+x4 until the Riccati sweep succeeds. The full step P(xi + zeta_lambda) is judged by the ratio
 
     rho = (g(xi) - g(P(xi + zeta_lambda))) / pred,   pred = -(Dg.zeta + 1/2 zeta^T M zeta) > 0
 
@@ -45,10 +42,15 @@ class LmOptions:
     lam_max: float = 1e10
     eta: float = 1e-4          # smallest accepted ratio of actual to predicted decrease
     max_trials: int = 25       # projections per iteration
-    # the regularization: "gauss-newton" (lambda times the cost's Hessian W, the Gauss-Newton metric, on
-    # every block), "identity" (lambda h_k I on the input blocks, as IPOPT's inertia correction) or "cost"
-    # (lambda h_k R on the input blocks)
+    # the regularization on the input blocks: "identity" (lambda h_k I, as IPOPT's inertia correction) or
+    # "cost" (lambda h_k R, R the cost's input weight)
     scaling: str = "identity"
+
+    def __post_init__(self) -> None:
+        if self.scaling not in ("identity", "cost"):
+            raise ValueError(f"LM scaling must be 'identity' or 'cost', got {self.scaling!r}")
+        if not (0 < self.lam_min <= self.lam_max and 0 < self.eta < 1 and self.max_trials >= 1):
+            raise ValueError("invalid LM options: need 0 < lam_min <= lam_max, 0 < eta < 1, max_trials >= 1")
 
 
 def update_lambda(lam: float, rho: float) -> float:
@@ -56,12 +58,10 @@ def update_lambda(lam: float, rho: float) -> float:
     return lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
 
 
-def scaling_blocks(cost, traj: Trajectory, nx: int, scaling: str = "gauss-newton") -> tuple[np.ndarray, np.ndarray]:
-    """(D (n, nz, nz), D_N (nx, nx)) of the regularization lambda D."""
-    if scaling == "gauss-newton":
-        return cost.hessian_blocks(traj.X, traj.U)
+def scaling_blocks(cost, traj: Trajectory, nx: int, scaling: str = "identity") -> tuple[np.ndarray, np.ndarray]:
+    """(D (n, nz, nz), D_N (nx, nx)) of the regularization lambda D: nonzero on the input blocks only."""
     if scaling not in ("identity", "cost"):
-        raise ValueError(f"LM scaling must be 'gauss-newton', 'identity' or 'cost', got {scaling!r}")
+        raise ValueError(f"LM scaling must be 'identity' or 'cost', got {scaling!r}")
     base = getattr(cost, "base", cost)
     M = base.R if scaling == "cost" else np.eye(base.nu)
     n, nz = len(cost.h), nx + base.nu
