@@ -116,7 +116,7 @@ def test_lambda_update_follows_the_ratio():
 
 def test_lm_steps_where_indefinite_exact_newton_where_positive_definite():
     """x' = sin u from u = 1.4 with a light input weight: the second-order model is indefinite at first,
-    so the iterations are Levenberg-Marquardt steps (lambda > 0, ratio in the note, full step); once it
+    so the iterations are Levenberg-Marquardt steps (lambda > 0, ratio in the note, full or extended step); once it
     is positive definite they are exact Newton steps (no regularization) with quadratic convergence."""
     model = saturating_model()
     t = np.linspace(0.0, 1.0, 51)
@@ -126,7 +126,7 @@ def test_lm_steps_where_indefinite_exact_newton_where_positive_definite():
                  ProntoOptions(tol=1e-20, fallback="lm", max_iter=30))
     assert res.converged
     assert res.log[0].direction == REGULARIZED and res.log[0].shift > 0 and "ratio" in res.log[0].note
-    assert all(r.step == 1.0 for r in res.log if r.direction == REGULARIZED)
+    assert all(r.step >= 1.0 for r in res.log if r.direction == REGULARIZED)   # full steps, or extended
     tail = res.log[-3:]
     assert all(r.direction == SECOND_ORDER and r.shift == 0.0 for r in tail)
     dg = [-r.dg_zeta for r in tail]

@@ -145,6 +145,7 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     shift = 0.0
     lm_state = LmState()
     eps_note = ""
+    prev_measure = np.inf
     for i in range(opt.max_iter + 1):
         t0 = time.perf_counter()
         if cs is not None and cost.delta > 0 and cost.feasible(traj.X, traj.U):
@@ -160,7 +161,10 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             status = f"model evaluation failed: {exc}"
             break
         shift = d.shift or shift   # IPOPT keeps the last nonzero delta
-        if cs is not None and eps > opt.barrier_eps_min and d.kind != REGULARIZE and -d.dg < max(opt.tol, opt.barrier_kappa * eps):
+        # the barrier problem's optimality measure: -Dg.zeta (for a Levenberg-Marquardt iteration, whose
+        # direction comes later, that of the previous step)
+        measure = -d.dg if d.kind != REGULARIZE else prev_measure
+        if cs is not None and eps > opt.barrier_eps_min and measure < max(opt.tol, opt.barrier_kappa * eps):
             # the barrier problem is solved to ~eps: decrease eps and recompute the direction
             eps = max(opt.barrier_eps_min, min(opt.barrier_shrink * eps, eps ** 1.5))
             if eps <= opt.barrier_eps_min * (1 + 1e-9):
@@ -229,6 +233,7 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             status = "line search failed"
             break
         traj, g = ls.traj, ls.cost
+        prev_measure = -d.dg
     res = ProntoResult(traj, g, converged, len([r for r in log if r.step > 0]), log, K, status)
     if cs is not None:
         res.least_squares_cost = base_cost.value(traj.X, traj.U)

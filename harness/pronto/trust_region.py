@@ -15,7 +15,11 @@ of the actual to the predicted decrease (pred = 1/2 zeta^T (M + lambda D) zeta +
 rho >= eta accepts the step and updates lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) (Nielsen's rule: smaller after good agreement,
 up to twice as large after poor); rho < eta (or a trial that leaves the domain) rejects it and re-solves
 with lambda <- nu lambda, nu <- 2 nu. A re-solve costs one Riccati sweep and one projection, no new
-second derivatives. lambda is remembered across iterations (LmState).
+second derivatives. lambda is remembered across iterations (LmState). Where the model agrees well
+(rho >= 0.75) the step is extended along the same direction, gamma = 2, 4, ... 16, while g keeps falling
+and the ratio against the model's decrease along the ray, -(gamma Dg.zeta + gamma^2/2 zeta^T M zeta), stays
+>= eta: at the tire limit lambda is set by the positive definiteness of M + lambda D rather than by the
+ratio (measured: rho ~ 1 at every step), and the regularized step alone is short.
 """
 from __future__ import annotations
 
@@ -42,6 +46,10 @@ class LmOptions:
     lam_max: float = 1e10
     eta: float = 1e-4          # smallest accepted ratio of actual to predicted decrease
     max_trials: int = 25       # projections per iteration
+    # after an accepted step with rho >= expand_rho, gamma = 2, 4, ... up to max_expand along zeta_lambda
+    # while g keeps falling and the ratio against the model along the ray stays >= eta
+    expand_rho: float = 0.75
+    max_expand: float = 16.0
     # the regularization on the input blocks: "identity" (lambda h_k I, as IPOPT's inertia correction) or
     # "cost" (lambda h_k R, R the cost's input weight)
     scaling: str = "identity"
@@ -111,11 +119,22 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         failures += eta is None
         rho = (g0 - g1) / pred if np.isfinite(g1) else -np.inf
         if rho >= opts.eta:
+            gamma, best, rejected = 1.0, (eta, g1, rho), trials - 1
+            while rho >= opts.expand_rho and gamma < opts.max_expand:   # exploit a model that agrees
+                gt = 2.0 * gamma
+                pred_t = -(gt * dg + 0.5 * gt * gt * d2)
+                eta_t, g_t = trial_cost(model, cost, x0, Trajectory(traj.X + gt * Z, traj.U + gt * V), K,
+                                        constraints, keep)
+                trials += 1
+                if eta_t is None or not g_t < best[1] or not pred_t > 0 or (g0 - g_t) / pred_t < opts.eta:
+                    break
+                gamma, best = gt, (eta_t, g_t, (g0 - g_t) / pred_t)
+            eta, g1 = best[0], best[1]
             state.lam, state.nu = update_lambda(lam, rho), 2.0
-            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({opts.scaling}), ratio actual/predicted decrease {rho:.3g}, {trials - 1} rejected trial(s), "
-                    f"{sweeps} Riccati sweep(s)")
-            return LmStep(Trajectory(Z, V), dg, d2, lam, rho,
-                          LineSearchResult(1.0, eta, g1, trials - 1, failures), note)
+            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({opts.scaling}), ratio actual/predicted decrease "
+                    f"{rho:.3g}, step length {gamma:g}, {trials} trial projection(s), {sweeps} Riccati sweep(s)")
+            return LmStep(Trajectory(gamma * Z, gamma * V), gamma * dg, gamma * gamma * d2, lam, rho,
+                          LineSearchResult(gamma, eta, g1, rejected, failures), note)
         lam = max(lam * state.nu, opts.lam_min)
         state.nu *= 2.0
     state.nu = 2.0
