@@ -134,6 +134,18 @@ def test_lm_steps_where_indefinite_exact_newton_where_positive_definite():
     assert np.abs(res.traj.U).max() < 1e-8
 
 
+def test_lm_best_compares_the_lm_step_with_the_first_order_direction():
+    model = saturating_model()
+    t = np.linspace(0.0, 1.0, 51)
+    cost = LeastSquaresCost(t, np.zeros((51, 1)), np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
+    init = Trajectory(np.zeros((51, 1)), np.full((50, 1), 1.4))
+    res = pronto(model, cost, np.zeros(1), init, RegulatorWeights(np.eye(1), np.eye(1)),
+                 ProntoOptions(tol=1e-20, fallback="lm-best", max_iter=30))
+    assert res.converged and np.abs(res.traj.U).max() < 1e-8
+    assert "first-order" in res.log[0].note and "chosen over" in res.log[0].note
+    assert res.log[-2].direction == SECOND_ORDER
+
+
 def test_lm_keeps_exact_newton_on_a_positive_definite_problem():
     """A linear-quadratic problem: one exact Newton step, never a regularized one."""
     A = np.array([[0.0, 1.0], [-2.0, -0.5]]); B = np.array([[0.0], [1.0]])

@@ -68,7 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="controlled inputs: steering and the driven axle's slip (the paper; track default), or "
                         "all three (chicane default: the reference brakes on both axles, and the sports cars' "
                         "rear tires alone brake at most about 4.1 m/s^2)")
-    p.add_argument("--fallback", choices=("best", "first-order", "stagewise", "shift", "lm"), default="best",
+    p.add_argument("--fallback", choices=("best", "first-order", "stagewise", "shift", "lm", "lm-best"), default="best",
                    help="where the second-order LQ problem is not positive definite: the better of the stagewise "
                         "and the first-order direction (best), the first-order direction, second-order with "
                         "first-order stages where needed, or inertia-corrected Newton (harness/pronto/search_direction.py)")

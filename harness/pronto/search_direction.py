@@ -27,6 +27,8 @@ positive definite on the tangent space. Where it is not (away from a strict mini
   search (projections) on those iterations, little next to the second derivatives.
 - `fallback="lm"`: a Levenberg-Marquardt step whose parameter follows the ratio of actual to predicted
   decrease (trust_region.py); the exact Newton step wherever the model is positive definite.
+  `"lm-best"`: where the LM step is taken, the first-order direction with Armijo is tried too and the
+  lower of the two kept (as "best").
 - `fallback="shift"`: inertia correction as in IPOPT (Wachter & Biegler 2006, Sec. 3.1), a
   modified Newton method: the input block of every stage Hessian gets delta * h_k * I, delta the
   smallest of delta_min, 8 delta, 64 delta, ... (starting from a third of the previous iteration's delta)
@@ -52,7 +54,7 @@ SHIFTED = "second-order-shifted"
 STAGEWISE = "second-order-stagewise"
 FIRST_ORDER = "first-order"
 REGULARIZE = "regularize"   # fallback="lm": the solver takes a Levenberg-Marquardt step (trust_region.py)
-FALLBACKS = (FIRST_ORDER, "stagewise", "shift", "best", "lm")
+FALLBACKS = (FIRST_ORDER, "stagewise", "shift", "best", "lm", "lm-best")
 
 
 @dataclass
@@ -105,10 +107,10 @@ def search_direction(model: DiscreteModel, cost: LeastSquaresCost, traj: Traject
             Z, V, dg, _ = _solve(Fz, W2, q[:n], r, PN, q[n])
             if descent(Z, V, dg, "second-order"):
                 return SearchDirection(Trajectory(Z, V), dg, _quadratic(W2, PN, Z, V), SECOND_ORDER,
-                                       blocks=(W2, PN, q, r) if fallback == "lm" else None)
+                                       blocks=(W2, PN, q, r) if fallback in ("lm", "lm-best") else None)
         except lq.NotPositiveDefinite as exc:
             note = f"second-order LQ problem not positive definite at grid index {exc.k} (t = {cost.t[exc.k]:.3f} s)"
-        if fallback == "lm":
+        if fallback in ("lm", "lm-best"):
             return SearchDirection(None, float("nan"), float("nan"), REGULARIZE, note.strip("; "),
                                    blocks=(W2, PN, q, r))
         modified = None

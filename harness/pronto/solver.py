@@ -33,7 +33,8 @@ class ProntoOptions:
     hessian_rel_step: float | None = None  # relative difference step (default 1e-5 central, 1e-7 forward)
     # where the second-order LQ problem is not positive definite (search_direction.py): "best" (the
     # stagewise-modified Newton and the first-order direction, whichever step ends lower), "first-order",
-    # "stagewise" or "shift"
+    # "stagewise", "shift", "lm" (Levenberg-Marquardt, trust_region.py) or "lm-best" (LM or first-order,
+    # whichever ends lower)
     fallback: str = "best"
     shift_min: float = 1e-4
     shift_max: float = 1e6
@@ -201,6 +202,16 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             if st is not None:
                 d = SearchDirection(st.zeta, st.dg, st.d2g, REGULARIZED, (d.note + "; " + st.note).strip("; "), st.lam)
                 ls = st.result
+                if opt.fallback == "lm-best":       # the first-order direction too, keep the lower
+                    d0 = search_direction(model, cost, traj, Fz, K, kind=FIRST_ORDER)
+                    ls0 = armijo(model, cost, x0, traj, g, d0.zeta, d0.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
+                                 max_backtracks=opt.max_backtracks, constraints=cs)
+                    if ls0.traj is not None and ls0.cost < ls.cost:
+                        d = SearchDirection(d0.zeta, d0.dg, d0.d2g, FIRST_ORDER,
+                                            d.note + f"; first-order chosen over the LM step (cost {ls.cost:.6g})")
+                        ls = ls0
+                    else:
+                        d.note += f"; chosen over the first-order direction (cost {ls0.cost:.6g})"
             else:                                         # no lambda worked: the first-order direction
                 d0 = search_direction(model, cost, traj, Fz, K, kind=FIRST_ORDER)
                 d = SearchDirection(d0.zeta, d0.dg, d0.d2g, FIRST_ORDER,
