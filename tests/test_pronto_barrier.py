@@ -78,12 +78,23 @@ def test_barrier_converges_to_the_constrained_optimum_keeping_feasibility():
     t = np.linspace(0.0, 1.0, 51)
     cost = LeastSquaresCost(t, 2 * t[:, None], np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
     cs = bounds_constraints(1, 1, [-0.5], [0.5])
-    iterates = []
+    margins = []     # the bound's margin at every iterate (the gradients are evaluated once at each)
+    original = BarrierCost.gradients
+
+    def recording(self, X, U):
+        margins.append(float((0.5 - U).min()))
+        return original(self, X, U)
+
     opts = ProntoOptions(tol=1e-12, fallback="lm", constraints=cs, max_iter=60, barrier_eps0=1e-3,
                          barrier_eps_min=1e-8)
-    res = pronto(model, cost, np.zeros(1), Trajectory(np.zeros((51, 1)), np.zeros((50, 1))),
-                 RegulatorWeights(np.eye(1), np.eye(1)), opts, callback=iterates.append)
+    BarrierCost.gradients = recording
+    try:
+        res = pronto(model, cost, np.zeros(1), Trajectory(np.zeros((51, 1)), np.zeros((50, 1))),
+                     RegulatorWeights(np.eye(1), np.eye(1)), opts)
+    finally:
+        BarrierCost.gradients = original
     assert res.converged, res.status
+    assert len(margins) > res.iterations and min(margins) > 0
     assert res.barrier_eps == 1e-8
     assert np.all(res.traj.U < 0.5) and np.abs(res.traj.U - 0.5).max() < 1e-4
     eps_notes = [r.note for r in res.log if "barrier parameter decreased" in r.note]
