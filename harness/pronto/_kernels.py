@@ -36,6 +36,7 @@ _SIGNATURES = {
     "pk_linearize": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P], c_int),
     "pk_weighted_hessians": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, c_double, c_int, P], c_int),
     "pk_project": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),
+    "pk_project_constrained": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P, c_int, P, P, P], c_int),
     "pk_lq_backward2": ([c_int, c_int, c_int, P, P, P, P, P, P, P, P, P, P, P, ctypes.POINTER(c_int)], c_int),
     "pk_lq_forward": ([c_int, c_int, c_int, P, P, P, P, P], None),
     "pk_costate": ([c_int, c_int, c_int, P, P, P, P, P, P], None),

@@ -79,3 +79,4 @@ def costate(Fz: np.ndarray, K: np.ndarray, q: np.ndarray, r: np.ndarray, qN: np.
     Fz, K, q, r, qN = map(_c, (Fz, K, q, r, qN))
     _kernels.load().pk_costate(nx, nu, n, ptr(Fz), ptr(K), ptr(q), ptr(r), ptr(qN), ptr(Lam))
     return Lam
+
