@@ -50,7 +50,7 @@ $(FMU): $(SO) modelDescription.xml
 # C kernels of the harness: inner loops calling an FMU's FMI functions (loaded with ctypes from
 # harness/_lib/, shipped as package data; harness/kernels.py refuses to run without them)
 KERNEL_DIR := harness/_lib
-KERNELS    := $(KERNEL_DIR)/pronto_fmi_kernels.so $(KERNEL_DIR)/fmi_replay.so
+KERNELS    := $(KERNEL_DIR)/pronto_fmi_kernels.so $(KERNEL_DIR)/fmi_replay.so $(KERNEL_DIR)/path_kernel.so
 KERNEL_CC  := $(CC) -std=c11 -O2 -fPIC -shared $(WARN)
 
 $(KERNEL_DIR)/pronto_fmi_kernels.so: harness/pronto/_fmi_kernels.c
@@ -60,6 +60,10 @@ $(KERNEL_DIR)/pronto_fmi_kernels.so: harness/pronto/_fmi_kernels.c
 $(KERNEL_DIR)/fmi_replay.so: harness/fmi/replay.c
 	@mkdir -p $(dir $@)
 	$(KERNEL_CC) $< -o $@ -lm
+
+$(KERNEL_DIR)/path_kernel.so: harness/path_kernel.c
+	@mkdir -p $(dir $@)
+	$(KERNEL_CC) $< -o $@
 
 kernels: $(KERNELS)
 

@@ -95,6 +95,9 @@ class Driver:
     lateral_offset: float = 0.0
     _last: tuple[float, float] | None = None  # (t, psi) of the previous steering call
     _last_a: tuple[float, float] | None = None  # (t, demand) of the previous acceleration call
+    # scalar look-ups on cached lists (bit for bit the numpy results, several times cheaper per step);
+    # False: every query through numpy, as before (kept for benchmarks/bench_validation.py)
+    fast: bool = True
 
     def reset(self, station: float | None = None) -> None:
         self.station = station
@@ -102,12 +105,15 @@ class Driver:
         self._last_a = None
 
     def with_gains(self, **changes) -> "Driver":
-        return Driver(self.path, self.speed, replace(self.gains, **changes), self.drive_limit)
+        return Driver(self.path, self.speed, replace(self.gains, **changes), self.drive_limit, fast=self.fast)
 
     # -- measurements
     def locate(self, x: float, y: float) -> tuple[float, float]:
         """(station, lateral offset) of the rear contact point; updates the driver's memory."""
-        s, e = self.path.project(x, y, self.station)
+        if self.fast:
+            s, e = self.path.project(x, y, self.station)
+        else:
+            s, e = self.path.project_numpy(x, y, self.station)
         self.station, self.lateral_offset = s, e
         return s, e
 
@@ -120,6 +126,8 @@ class Driver:
         The yaw-rate term uses `psi_dot` if given, else the driver's own estimate from the headings of
         successive calls (psi difference over t difference; none at the first call after `reset`):
         the references are generated that way, so a plant in the loop needs to give the pose only."""
+        if self.fast:
+            return self._steering_demand_fast(t, x, y, psi, v, beta, psi_dot)
         g = self.gains
         if psi_dot is None:
             if self._last is not None and t > self._last[0]:
@@ -136,12 +144,34 @@ class Driver:
             delta -= g.k_yaw * (psi_dot - v * float(self.path.curvature_at(s)))
         return float(np.clip(delta, -g.max_steer, g.max_steer))
 
+    def _steering_demand_fast(self, t: float, x: float, y: float, psi: float, v: float, beta: float,
+                              psi_dot: float | None) -> float:
+        # steering_demand's arithmetic, operation for operation, on floats instead of numpy scalars
+        g = self.gains
+        path = self.path
+        if psi_dot is None:
+            if self._last is not None and t > self._last[0]:
+                psi_dot = math.remainder(psi - self._last[1], 2.0 * math.pi) / (t - self._last[0])
+        self._last = (float(t), float(psi))
+        s, e = self.locate(x, y)
+        v = max(float(v), 0.1)
+        L_p = max(g.preview_min, g.preview_time * v)
+        e_chi = math.remainder(psi + beta - path.heading_at1(s), 2.0 * math.pi)
+        e_p = e + L_p * math.sin(e_chi)
+        c = path.curvature_at1(s + v * g.feedforward_time) - 2.0 * e_p / (L_p * L_p)
+        delta = math.atan(g.wheelbase * c) + g.understeer_gradient * v * v * c
+        if g.k_yaw and psi_dot is not None:
+            delta -= g.k_yaw * (psi_dot - v * path.curvature_at1(s))
+        return float(min(max(delta, -g.max_steer), g.max_steer))
+
     def acceleration_demand(self, t: float, station: float, v: float) -> float:
         """Desired longitudinal acceleration [m/s^2] at `station` and speed v.
 
         The demand changes at most max_jerk per second between successive calls (the first call after
         `reset` is not limited), like a driver's foot on the pedals."""
         g = self.gains
+        if self.fast:
+            return self._acceleration_demand_fast(t, station, v)
         a_ff = float(self.speed.acceleration_at(station + max(v, 0.0) * g.speed_lead_time))
         a = a_ff + g.k_speed * (float(self.speed.speed_at(station)) - v)
         hi = g.max_drive if self.drive_limit is None else min(g.max_drive, self.drive_limit(max(v, 0.1)))
@@ -152,11 +182,27 @@ class Driver:
         self._last_a = (float(t), a)
         return a
 
+    def _acceleration_demand_fast(self, t: float, station: float, v: float) -> float:
+        g = self.gains
+        sp = self.speed
+        a_ff = sp.acceleration_at1(station + max(v, 0.0) * g.speed_lead_time)
+        a = a_ff + g.k_speed * (sp.speed_at1(station) - v)
+        hi = g.max_drive if self.drive_limit is None else min(g.max_drive, self.drive_limit(max(v, 0.1)))
+        a = float(min(max(a, -g.max_brake), hi))
+        if self._last_a is not None and t > self._last_a[0]:
+            step = g.max_jerk * (t - self._last_a[0])
+            a = float(min(max(a, self._last_a[1] - step), self._last_a[1] + step))
+        self._last_a = (float(t), a)
+        return a
+
     # -- helpers for plants with rate-limited steering
     def steering_rate(self, delta_desired: float, delta: float) -> float:
         """Steering rate [rad/s] of a first-order servo towards the demand, within +-max_steer_rate."""
         g = self.gains
-        return float(np.clip(g.steer_servo * (delta_desired - delta), -g.max_steer_rate, g.max_steer_rate))
+        r = g.steer_servo * (delta_desired - delta)
+        if self.fast:
+            return float(min(max(r, -g.max_steer_rate), g.max_steer_rate))
+        return float(np.clip(r, -g.max_steer_rate, g.max_steer_rate))
 
     def abs_factor(self, brake_slip: float) -> float:
         """Fraction of the brake demand an ABS-like plant mapping passes, given the largest wheel brake

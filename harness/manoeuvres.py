@@ -23,6 +23,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from harness.scalar_lookup import NearestVertex, Table1D
+
 KMH = 1.0 / 3.6
 
 # ----------------------------------------------------------------------------------------- paths
@@ -152,13 +154,94 @@ class RoadPath:
             y = y + beyond * np.sin(psi)
         return x, y
 
+    @cached_property
+    def lookup(self) -> Table1D | None:
+        """The columns x, y, continuous psi, kappa over s as Python lists, for scalar queries bit for bit
+        equal to the numpy ones (`heading_at1`, `curvature_at1`, `project`); None if s is not strictly
+        increasing (the numpy path is then used)."""
+        ok = Table1D.usable(self.s) and bool(np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.y)))
+        return Table1D(self.s, self.x, self.y, self._psi_continuous, self.kappa) if ok else None
+
+    @cached_property
+    def _nearest(self) -> NearestVertex:
+        return NearestVertex(self.x, self.y)
+
+    def _wrap1(self, s: float) -> float:
+        # np.mod / np.clip of one float (Python's float % rounds and signs exactly like np.mod)
+        length = self.lookup.xp[-1]
+        if self.closed:
+            return s % length
+        return 0.0 if s < 0.0 else (length if s > length else s)
+
+    def heading_at1(self, s: float) -> float:
+        """heading_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.heading_at(s)) if lk is None else lk(self._wrap1(s), 2)
+
+    def curvature_at1(self, s: float) -> float:
+        """curvature_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.curvature_at(s)) if lk is None else lk(self._wrap1(s), 3)
+
     def project(self, x: float, y: float, s_hint: float | None = None, window: float = 25.0) -> tuple[float, float]:
         """(station, lateral offset) of the point: offset positive to the right of the path.
 
         With `s_hint` only stations within +-window of it are searched (needed on closed tracks and
         self-approaching paths); without it the whole path. Beyond the ends of an open path the
         station extends along the end tangents (negative before the start).
+
+        With a hint the search runs on a contiguous slice and the refinement on cached Python lists
+        (`lookup`); the result is bit for bit that of `project_numpy`, the plain implementation.
         """
+        lk = self.lookup
+        if s_hint is None or lk is None or not (math.isfinite(s_hint) and math.isfinite(x) and math.isfinite(y)):
+            return self.project_numpy(x, y, s_hint, window)
+        x, y = float(x), float(y)
+        n = lk.n
+        sl, xl, yl = lk.xp, lk.cols[0], lk.cols[1]
+        step = sl[1] - sl[0]
+        length = sl[-1]
+        i0 = int(round(self._wrap1(float(s_hint)) / length * (n - 1))) if length > 0 else 0
+        w = int(math.ceil(window / max(step, 1e-9)))
+        lo, hi = i0 - w, i0 + w
+        if self.closed:
+            if lo < 0 or hi > n - 2:  # the window wraps past the start: the general search
+                return self.project_numpy(x, y, s_hint, window)
+        else:
+            lo, hi = max(lo, 0), min(hi, n - 1)
+        i = lo + self._nearest(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
+        best = None
+        for j in (i - 1, i):  # refine on the neighbouring chords
+            if self.closed:
+                j0, j1 = j % (n - 1), (j % (n - 1)) + 1
+            else:
+                if j < 0 or j + 1 > n - 1:
+                    continue
+                j0, j1 = j, j + 1
+            ax, ay = xl[j0], yl[j0]
+            ex, ey = xl[j1] - ax, yl[j1] - ay
+            L2 = ex * ex + ey * ey
+            t = ((x - ax) * ex + (y - ay) * ey) / L2 if L2 > 0 else 0.0
+            t_c = min(max(t, 0.0), 1.0)
+            px, py = ax + t_c * ex, ay + t_c * ey
+            d = (x - px) ** 2 + (y - py) ** 2
+            if best is None or d < best[0]:
+                best = (d, j0, t_c, t)
+        _, j0, t_c, t_raw = best
+        j1 = j0 + 1
+        s = sl[j0] + t_c * (sl[j1] - sl[j0])
+        if not self.closed and ((j0 == 0 and t_raw < 0) or (j1 == n - 1 and t_raw > 1)):
+            s = sl[j0] + t_raw * (sl[j1] - sl[j0])
+        sw = self._wrap1(s)
+        if sw != s and not self.closed:  # beyond an end: the tangent extension of position_at
+            return self.project_numpy(x, y, s_hint, window)
+        px, py, psi = lk.at(sw, (0, 1, 2))
+        e = float((x - px) * -math.sin(psi) + (y - py) * math.cos(psi))
+        return float(s), e
+
+    def project_numpy(self, x: float, y: float, s_hint: float | None = None,
+                      window: float = 25.0) -> tuple[float, float]:
+        """`project` written with numpy throughout (the reference implementation; slower per call)."""
         n = len(self.s)
         step = self.s[1] - self.s[0] if n > 1 else 1.0
         if s_hint is None:
@@ -263,6 +346,24 @@ class SpeedProfile:
     def acceleration_at(self, s):
         """Longitudinal acceleration the profile implies, v dv/ds, at station s."""
         return np.interp(self._s(s), self.s, self._accel)
+
+    @cached_property
+    def lookup(self) -> Table1D | None:
+        """v and v dv/ds over s as Python lists for scalar queries (None: s not strictly increasing)."""
+        return Table1D(self.s, self.v, self._accel) if Table1D.usable(self.s) else None
+
+    def _s1(self, s: float) -> float:
+        return s % self.closed_length if self.closed_length else s
+
+    def speed_at1(self, s: float) -> float:
+        """speed_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.speed_at(s)) if lk is None else lk(self._s1(s), 0)
+
+    def acceleration_at1(self, s: float) -> float:
+        """acceleration_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.acceleration_at(s)) if lk is None else lk(self._s1(s), 1)
 
     def time_at(self, s):
         """Time to reach station s from the profile's first station."""
