@@ -116,17 +116,25 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
-def lateral_offset_from_path(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+def lateral_offset_from_path(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy: np.ndarray,
+                             follow: bool = False, window: float = 25.0) -> np.ndarray:
     """Signed distance of the points q from the polyline p (positive to the right of the direction of
     travel in the NED frame: x north, y east). Each point is projected on the two segments beside
-    its nearest vertex; points beyond the ends are measured from the end segment's line."""
+    its nearest vertex; points beyond the ends are measured from the end segment's line.
+
+    follow=True (what `compare` uses): q is a trajectory along p (q[0] near p's start); the nearest vertex of
+    each point is searched only within +-window metres of path length around the previous point's
+    (a projection that follows the station), so on a path that passes the same place several times
+    (laps of a circle) a point is never matched to another lap; points more than 1 m beyond the
+    polyline's end (a car ahead of the reference's last sample) take the nearest vertex overall. follow=False: the nearest vertex of
+    the whole polyline (a KD-tree), for any set of points; on repeated paths it jumps between laps."""
     p = np.column_stack([px, py])
     keep = np.concatenate([[True], np.hypot(np.diff(px), np.diff(py)) > 1e-9])  # drop repeated vertices
     p = p[keep]
     if len(p) < 2:
         raise ValueError("the reference path has fewer than two distinct points")
     q = np.column_stack([qx, qy])
-    _, j = cKDTree(p).query(q)
+    j = _nearest_following(p, q, window) if follow else cKDTree(p).query(q)[1]
     best = np.full(len(q), np.inf)
     signed = np.zeros(len(q))
     for seg in (j - 1, j):
@@ -147,6 +155,31 @@ def lateral_offset_from_path(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy:
         best = np.where(better, dist, best)
         signed = np.where(better, np.where(side == 0, 1.0, side) * dist, signed)
     return signed
+
+
+def _nearest_following(p: np.ndarray, q: np.ndarray, window: float) -> np.ndarray:
+    """Index of the nearest vertex of p to each q[k], searched among the vertices within +-window of
+    path length around the match of q[k - 1] (q[0]: around p[0]); non-finite points keep the last match."""
+    from harness.scalar_lookup import NearestVertex
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+    search = NearestVertex(p[:, 0], p[:, 1])
+    lo_of = np.searchsorted(arc, arc - window, side="left")    # window bounds per vertex, computed once
+    hi_of = np.searchsorted(arc, arc + window, side="right")
+    lo_l, hi_l = lo_of.tolist(), hi_of.tolist()
+    out = np.empty(len(q), dtype=np.intp)
+    j = 0
+    for k, (x, y) in enumerate(q.tolist()):
+        if math.isfinite(x) and math.isfinite(y):
+            lo = lo_l[j]
+            j = lo + search(lo, hi_l[j], x, y)
+        out[k] = j
+    # more than a metre past the end of p there is no station left to follow: such points take the nearest
+    # vertex of the whole polyline (on a repeated path an earlier lap, else the end and its tangent's extension)
+    d_end = (p[-1] - p[-2]) / np.hypot(*(p[-1] - p[-2]))
+    past = (out == len(p) - 1) & ((q - p[-1]) @ d_end > 1.0) & np.all(np.isfinite(q), axis=1)
+    if np.any(past):
+        out[past] = cKDTree(p).query(q[past])[1]
+    return out
 
 
 def _rms(e: np.ndarray) -> float:
@@ -186,7 +219,8 @@ def compare(case: Case, trace, thresholds_mode: str | None = None) -> Comparison
             e = wrap_angle(e)
         errors[name] = e
     # the whole driven path of the reference (inside the window), whatever the FMU covered
-    errors["path_error"] = lateral_offset_from_path(ref["x"][window], ref["y"][window], sim["x"], sim["y"])
+    errors["path_error"] = lateral_offset_from_path(ref["x"][window], ref["y"][window], sim["x"], sim["y"],
+                                                      follow=True)
     errors["position_error"] = np.hypot(errors["x"], errors["y"])
     station = ref["station"][covered]
     for name, e in errors.items():
