@@ -395,11 +395,12 @@ def case_grid(case, step: float = DEFAULT_STEP) -> np.ndarray:
 
 
 def run_open_loop(sim: CoSimulator, case, parameters: Mapping[str, float | int | str], step: float = DEFAULT_STEP,
-                  progress: Callable[[int], None] | None = None, interpolate: bool = True) -> Trace:
-    """(a) Replays the case's _in.csv from the reference's state at StartTime."""
+                  progress: Callable[[int], None] | None = None, interpolate: bool = True,
+                  use_c: bool = True) -> Trace:
+    """(a) Replays the case's _in.csv from the reference's state at StartTime (use_c: CoSimulator.open_loop)."""
     grid = case_grid(case, step)
     return sim.open_loop(grid, resample_inputs(case.inputs, grid), case.initial_state(), parameters,
-                         interpolate=interpolate, progress=progress)
+                         interpolate=interpolate, progress=progress, use_c=use_c)
 
 
 def run_closed_loop(sim: CoSimulator, case, parameters: Mapping[str, float | int | str], controller: Controller,

@@ -1,11 +1,11 @@
-"""Self-contained HTML reports: every plot an inline base64 PNG, no script, no network.
+"""Self-contained HTML reports: every plot an inline SVG element or base64 PNG, no script, no network.
 
 Any module can contribute a section: build a `Report` and call
 
     report.add_section("Equilibrium manifold", html="<p>...</p>", images=[fig, ("caption", png_bytes)])
 
-images are matplotlib figures (rendered and closed here), PNG bytes, or (caption, figure-or-bytes)
-pairs. `Report.write(path)` writes the file atomically (temporary file + os.replace), so an existing
+images are matplotlib figures (rendered and closed here), PNG bytes, SVG markup (a str starting with
+"<svg", inlined as is), or (caption, image) pairs. `Report.write(path)` writes the file atomically (temporary file + os.replace), so an existing
 report is replaced whole or not at all.
 
 The validation sections (plots per case and mode, the metrics table, the identity of what was
@@ -28,7 +28,7 @@ import numpy as np
 from harness.crosscheck import atomic_write_text
 from harness.metrics import SIGNAL_UNITS, Comparison
 
-ImageLike = Union[bytes, "matplotlib.figure.Figure"]  # noqa: F821 - a string annotation; matplotlib loads lazily
+ImageLike = Union[bytes, str, "matplotlib.figure.Figure"]  # noqa: F821 - a string annotation; matplotlib loads lazily
 
 
 def pyplot():
@@ -48,6 +48,8 @@ th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right} th{background:#
 td.l,th.l{text-align:left}
 .pass{background:#d9f2d9} .fail{background:#f8d0d0;font-weight:bold} .na{color:#888}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #ddd} figcaption{font-size:.85em;color:#555}
+figure svg{display:block;height:auto}
+.verdict td{text-align:left} .limits{background:#fafafa;border-left:4px solid #bbb;padding:.4em .8em}
 pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.8em;white-space:pre-wrap}
 nav ul{columns:2} .small{font-size:.85em;color:#555} code{background:#f3f3f3;padding:0 .2em}
 """
@@ -72,7 +74,7 @@ def img_tag(png: bytes, alt: str = "") -> str:
 class Section:
     title: str
     html: str = ""
-    images: list[tuple[str, bytes]] = field(default_factory=list)
+    images: list[tuple[str, bytes | str]] = field(default_factory=list)  # PNG bytes or SVG markup
     anchor: str = ""
 
 
@@ -87,7 +89,7 @@ class Report:
         pngs: list[tuple[str, bytes]] = []
         for item in images:
             caption, img = item if isinstance(item, tuple) else ("", item)
-            pngs.append((caption, img if isinstance(img, (bytes, bytearray)) else figure_png(img)))
+            pngs.append((caption, img if isinstance(img, (bytes, bytearray, str)) else figure_png(img)))
         section = Section(title=title, html=html, images=pngs, anchor=f"s{len(self.sections) + 1}")
         self.sections.append(section)
         return section
@@ -108,7 +110,8 @@ class Report:
         for s in self.sections:
             parts.append(f'<section id="{s.anchor}"><h2>{esc(s.title)}</h2>{s.html}')
             for caption, png in s.images:
-                parts.append(f"<figure>{img_tag(png, caption or s.title)}"
+                body = png if isinstance(png, str) else img_tag(png, caption or s.title)
+                parts.append(f"<figure>{body}"
                              + (f"<figcaption>{esc(caption)}</figcaption>" if caption else "") + "</figure>")
             parts.append("</section>")
         parts.append("</body></html>")
@@ -154,27 +157,6 @@ def _num(v: float | None, digits: int = 4) -> str:
         return ""
     v = float(v)
     return "n/a" if not math.isfinite(v) else f"{v:.{digits}g}"
-
-
-def metrics_table_html(comparisons: Sequence[Comparison]) -> str:
-    header = ["case", "mode", "signal", "unit", "RMS error", "max error", "max at t [s]", "at station [m]",
-              "threshold", "result"]
-    rows, classes = [], []
-    for c in comparisons:
-        for m in c.metrics:
-            if m.signal.endswith("_correlation"):
-                rms = f"r = {_corr(m.correlation)}"
-                mx = ""
-                unit = "1"
-            else:
-                rms, mx, unit = _num(m.rms_error), _num(m.max_error), SIGNAL_UNITS.get(m.signal, "")
-            verdict = {True: "pass", False: "FAIL", None: "not judged"}[m.passed]
-            classes.append({True: "pass", False: "fail", None: "na"}[m.passed])
-            where_t = "" if m.max_time is None else f"{m.max_time:.2f}"
-            where_s = "" if m.max_station is None else f"{m.max_station:.1f}"
-            rows.append([esc(c.case), esc(c.mode), esc(m.signal), esc(unit), rms, mx, where_t, where_s,
-                         esc(m.threshold_text), verdict])
-    return table_html(header, rows, left=4, row_classes=classes)
 
 
 KEY_SIGNALS = ("path_error", "v_x", "v_y", "psi_dot", "load_front")
@@ -272,6 +254,71 @@ def case_figures(case, traces: Mapping[str, object], comparisons: Mapping[str, C
     return out
 
 
+def case_figures_svg(case, traces: Mapping[str, object], comparisons: Mapping[str, Comparison]) -> list[tuple[str, str]]:
+    """The plots of one case as inline SVG (harness.svgplot): the path seen from above beside the lateral
+    offset from the reference's path against station; speeds, yaw rate, heading and axle loads against
+    time; the other errors against station."""
+    from harness.svgplot import PALETTE, Panel, figure_svg
+    ref = case.reference
+    win = (ref.time >= case.start_time - 1e-9) & (ref.time <= case.stop_time + 1e-9)
+    rt = ref.time[win]
+    words = {"open_loop": "open loop", "closed_loop": "closed loop"}
+    ref_style = dict(color=PALETTE["reference"], width=2.2, opacity=0.6)
+    out: list[tuple[str, str]] = []
+
+    above = Panel(xlabel="east y [m]", ylabel="north x [m]", title="seen from above (equal scales)", equal=True,
+                  legend=True)
+    above.add(ref["y"][win], ref["x"][win], label="reference", **ref_style)
+    for mode, tr in traces.items():
+        above.add(tr["y"], tr["x"], label=f"FMU {words.get(mode, mode)}", color=PALETTE.get(mode, "#333"), width=1.3)
+    above.add(ref["y"][win][:1], ref["x"][win][:1], label="start", color=PALETTE["start"], marker=True)
+    offset = Panel(xlabel="station along the reference's path [m]", ylabel="lateral offset [m] (+ right)",
+                   title="FMU's lateral offset from the reference car's path", zero_line=True, legend=True)
+    for mode, c in comparisons.items():
+        if len(c.station):
+            offset.add(c.station, c.errors["path_error"], label=words.get(mode, mode), color=PALETTE.get(mode, "#333"))
+            bound = c.metric("path_error").bound
+            if bound is not None and bound.max is not None:
+                for sign in (1, -1):
+                    offset.add(c.station[[0, -1]], [sign * bound.max] * 2, color=PALETTE.get(mode, "#333"), width=1,
+                               dash="5 4", label=f"{words.get(mode, mode)} bound +-{bound.max:g} m" if sign > 0 else "")
+    out.append((f"{case.name}: the path of the reference car and of the FMU (left), and how far the FMU runs beside "
+                "the reference's path along it (right; dashed: the judged maximum)",
+                figure_svg([above, offset], ncols=2, col_widths=[1, 1.9], panel_height=330)))
+
+    panels = []
+    for name, label, scale in (("v_x", "v_x [m/s]", 1.0), ("v_y", "v_y [m/s]", 1.0),
+                               ("psi_dot", "yaw rate [deg/s]", 180 / np.pi), ("psi", "heading psi [deg]", 180 / np.pi),
+                               ("load_front", "front axle load [N]", 1.0), ("load_rear", "rear axle load [N]", 1.0)):
+        pn = Panel(xlabel="time [s]", ylabel=label, legend=not panels)
+        pn.add(rt, ref[name][win] * scale, label="reference", **ref_style)
+        for mode, tr in traces.items():
+            pn.add(tr.time, tr[name] * scale, label=f"FMU {words.get(mode, mode)}", color=PALETTE.get(mode, "#333"),
+                   width=1.2)
+        panels.append(pn)
+    out.append((f"{case.name}: speeds of the rear contact point in the body frame, yaw rate, heading and axle loads "
+                "against time", figure_svg(panels, ncols=2, panel_height=215)))
+
+    if comparisons:
+        panels = []
+        for name, label, scale in (("v_x", "v_x error [m/s]", 1.0), ("v_y", "v_y error [m/s]", 1.0),
+                                   ("psi_dot", "yaw rate error [deg/s]", 180 / np.pi),
+                                   ("load_front", "front load error [N]", 1.0)):
+            pn = Panel(xlabel="station along the reference's path [m]", ylabel=label, zero_line=True, legend=not panels)
+            for mode, c in comparisons.items():
+                if len(c.station):
+                    pn.add(c.station, c.errors[name] * scale, label=words.get(mode, mode), color=PALETTE.get(mode, "#333"))
+            panels.append(pn)
+        out.append((f"{case.name}: errors (FMU minus reference) at the reference's samples, against its station",
+                    figure_svg(panels, ncols=2, panel_height=215)))
+    return out
+
+
+def case_figures_for(case, traces, comparisons, kind: str = "svg") -> list[tuple[str, bytes | str]]:
+    """The case's figures as SVG (the default) or as the former matplotlib PNGs (kind="png")."""
+    return case_figures_svg(case, traces, comparisons) if kind == "svg" else case_figures(case, traces, comparisons)
+
+
 # -- the validation sections
 
 def identity_html(identity: Mapping[str, object]) -> str:
@@ -279,8 +326,27 @@ def identity_html(identity: Mapping[str, object]) -> str:
     return table_html(["item", "value"], rows, left=2)
 
 
-def parameters_html(parameters_by_case: Mapping[str, Mapping[str, object]]) -> str:
-    """One table of the parameters given to the FMU, a column per distinct parameter set."""
+def _round_value(v: object) -> str:
+    """A parameter value for reading: 4 significant digits (no exponent below 10^6), strings as they are."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return str(v)
+    v = float(v)
+    if not math.isfinite(v):
+        return str(v)
+    if v == 0:
+        return "0"
+    if 1e-3 <= abs(v) < 1e6:
+        digits = max(0, 3 - int(math.floor(math.log10(abs(v)))))
+        text = f"{v:.{digits}f}"
+        return text.rstrip("0").rstrip(".") if "." in text else text
+    return f"{v:.4g}"
+
+
+def parameters_html(parameters_by_case: Mapping[str, Mapping[str, object]],
+                    units: Mapping[str, str] | None = None) -> str:
+    """One table of the parameters given to the FMU, a column per distinct parameter set; values rounded
+    to 4 significant digits, units from the FMU's model description."""
+    units = units or {}
     sets: list[tuple[list[str], Mapping[str, object]]] = []
     for case, params in parameters_by_case.items():
         for names, p in sets:
@@ -290,22 +356,191 @@ def parameters_html(parameters_by_case: Mapping[str, Mapping[str, object]]) -> s
         else:
             sets.append(([case], params))
     keys = sorted({k for _, p in sets for k in p})
-    header = ["parameter"] + [", ".join(n) for n, _ in sets]
-    rows = [[esc(k)] + [esc(p.get(k, "(FMU default)")) for _, p in sets] for k in keys]
-    return table_html(header, rows, left=1)
+    header = ["parameter", "unit"] + [", ".join(n) for n, _ in sets]
+
+    def cell(p, k):
+        if k not in p:
+            return "(FMU default)"
+        return esc(_round_value(p[k]))
+    rows = [[esc(k), esc(units.get(k, "") or "")] + [cell(p, k) for _, p in sets] for k in keys]
+    return table_html(header, rows, left=2)
+
+
+# -- what was validated against what
+
+KNOWN_LIMITS = (
+    "Known limits of the comparison. Open loop replays the reference's own inputs without any feedback, so "
+    "positions and headings drift: every small difference in speed or yaw rate is integrated over the whole "
+    "manoeuvre, and position errors of metres after a minute say little about the model; they are shown, not "
+    "judged (speeds, yaw rate and loads are judged, and the paths are judged in closed loop, where the same "
+    "driver as the reference's closes the loop). LT-CAR is a rigid car: its load transfer is instantaneous "
+    "(the axle loads follow the accelerations at once, m a h / l), while the reference multi-body model "
+    "carries its body on springs and dampers, so its loads lag, overshoot at the onset of braking and vary "
+    "through roll-pitch coupling at constant speed. Load errors of a few hundred newtons and weak load "
+    "correlations where the loads barely vary are therefore expected, not defects; the load bounds allow "
+    "for them (reference_data/README.md, Thresholds).")
+
+
+def _provenance(case) -> dict:
+    import json
+    f = Path(case.directory) / "provenance.json"
+    try:
+        return json.loads(f.read_text()) if f.is_file() else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _reference_text(case) -> str:
+    g = _provenance(case).get("generator") or {}
+    if not g:
+        return "the case's reference trace (no provenance.json)"
+    parts = [f"{g.get('package', '?')} {g.get('version', '')}".strip()]
+    if g.get("model"):
+        parts.append(str(g["model"]))
+    if g.get("vehicle"):
+        parts.append(str(g["vehicle"]))
+    return ", ".join(parts)
+
+
+def tested_against_html(cases, comparisons: Sequence[Comparison], identity: Mapping[str, object],
+                        parameters_by_case: Mapping[str, Mapping[str, object]]) -> str:
+    """The top of the report: what was validated against what, the verdict per case and mode, the limits."""
+    refs: dict[str, list[str]] = {}
+    for case in cases:
+        refs.setdefault(_reference_text(case), []).append(case.name)
+    presets: dict[str, list[str]] = {}
+    for case in cases:
+        presets.setdefault(str(parameters_by_case.get(case.name, {}).get("car", "?")), []).append(case.name)
+    sha = str(identity.get("FMU sha256", ""))
+    rows = [["FMU under test", f"<code>{esc(identity.get('model name', ''))}</code>, GUID <code>{esc(identity.get('FMU GUID', ''))}</code>, "
+             f"sha256 <code>{esc(sha[:16])}...</code> (full identity at the end)"]]
+    for text, names in refs.items():
+        rows.append(["reference", f"{esc(text)} <span class=\"small\">({esc(', '.join(names))})</span>"])
+    for name, names in presets.items():
+        rows.append(["car the FMU ran with", f"preset <code>{esc(name)}</code> (named by each case's thresholds.json "
+                     f"unless <code>--car</code> was given; fitted to the reference car, reference_data/README.md) "
+                     f"<span class=\"small\">({esc(', '.join(names))})</span>"])
+    rows.append(["thresholds", "each case's <code>thresholds.json</code>: bounds on the RMS and maximum error per "
+                 "signal and mode, their rationale in reference_data/README.md (Thresholds); a signal without a bound "
+                 "is informational, with the reason given in its row"])
+    html = table_html(["", ""], rows, left=2)
+    modes = list(dict.fromkeys(c.mode for c in comparisons))
+    word = {True: "PASS", False: "FAIL", None: "not judged"}
+    cls = {True: "pass", False: "fail", None: "na"}
+    by = {(c.case, c.mode): c for c in comparisons}
+    vrows, vcls = [], []
+    for case in cases:
+        cells = [esc(case.name)]
+        for mode in modes:
+            c = by.get((case.name, mode))
+            if c is None:
+                cells.append("")
+                continue
+            judged = [m for m in c.metrics if m.passed is not None]
+            failed = [m.signal for m in judged if m.passed is False]
+            detail = f"{len(judged) - len(failed)}/{len(judged)} judged metrics pass"
+            if failed:
+                detail += ": " + ", ".join(failed) + " fail"
+            cells.append(f'<span class="{cls[c.passed]}">&nbsp;{word[c.passed]}&nbsp;</span> '
+                         f'<span class="small">{esc(detail)}</span>')
+        vrows.append(cells)
+        vcls.append("")
+    html += "<h3>Verdict per case and mode</h3>" + table_html(["case"] + [m.replace("_", " ") for m in modes], vrows,
+                                                                left=1 + len(modes))
+    html += f'<p class="limits">{esc(KNOWN_LIMITS)}</p>'
+    return html
+
+
+# -- judged or informational
+
+def informational_reason(c: Comparison, m, case=None) -> str:
+    """Why a metric without a bound is shown but not judged (the text of its row)."""
+    open_loop = c.mode == "open_loop"
+    sig = m.signal
+    if sig in ("x", "y", "position_error"):
+        return ("open-loop drift: positions integrate every speed and yaw difference" if open_loop else
+                "position at equal time also counts lag along the path; the path error is judged")
+    if sig == "path_error":
+        return "open-loop drift, no driver correcting it; judged in closed loop"
+    if sig == "psi":
+        return ("open-loop drift: the integral of the yaw rate, which is judged" if open_loop else
+                "follows from the path and the yaw rate, which are judged")
+    if sig.endswith("_correlation"):
+        load = sig[: -len("_correlation")]
+        return (f"shape of the load transfer only; {load} in N is judged" + _load_variation_note(c, load, case))
+    return "the case's thresholds.json gives no bound for it in this mode"
+
+
+def _load_variation_note(c: Comparison, load: str, case) -> str:
+    if case is None or not len(c.time) or load not in c.simulated:
+        return ""
+    ref = case.reference
+    r_ref = np.interp(c.time, ref.time, ref[load])
+    return (f" (the reference's load varies by {np.std(r_ref):.0f} N std, the FMU's by "
+            f"{np.std(c.simulated[load]):.0f} N)")
+
+
+def weak_correlation_note(case, comparisons: Sequence[Comparison], below: float = 0.9) -> str:
+    """A paragraph explaining load correlations under `below` where they occur (empty if none)."""
+    weak = [(c, m) for c in comparisons for m in c.metrics
+            if m.signal.endswith("_correlation") and m.correlation is not None and math.isfinite(m.correlation)
+            and m.correlation < below]
+    if not weak:
+        return ""
+    ref = case.reference
+    parts = []
+    for c, m in weak:
+        load = m.signal[: -len("_correlation")]
+        r_ref = np.interp(c.time, ref.time, ref[load])
+        err = c.metric(load)
+        parts.append(f"{load.replace('_', ' ')} {c.mode.replace('_', ' ')} r = {m.correlation:.2f} "
+                     f"(reference varies by {np.std(r_ref):.0f} N std, FMU by {np.std(c.simulated[load]):.0f} N; "
+                     f"error RMS {err.rms_error:.0f} N, max {err.max_error:.0f} N)")
+    return ("<p><b>Weak load correlations</b>: " + esc("; ".join(parts)) + ". " + esc(
+        "Here the axle loads barely vary: the speed is nearly constant, so there is little longitudinal load "
+        "transfer to follow, and what the reference shows is mostly its suspension at work (roll-pitch coupling, "
+        "body motion on the springs) which a rigid LT-CAR does not have. A correlation of small fluctuations says "
+        "little; the load errors in newtons are small and are what is judged.") + "</p>")
+
+
+def metrics_table_html(comparisons: Sequence[Comparison], case=None) -> str:
+    header = ["mode", "signal", "unit", "RMS error", "max error", "max at t [s]", "at station [m]",
+              "threshold", "result"]
+    rows, classes = [], []
+    for c in comparisons:
+        for m in c.metrics:
+            if m.signal.endswith("_correlation"):
+                rms = f"r = {_corr(m.correlation)}"
+                mx = ""
+                unit = "1"
+            else:
+                rms, mx, unit = _num(m.rms_error), _num(m.max_error), SIGNAL_UNITS.get(m.signal, "")
+            if m.passed is None:
+                verdict = f'informational: <span class="small">{esc(informational_reason(c, m, case))}</span>'
+            else:
+                verdict = {True: "pass", False: "FAIL"}[m.passed]
+            classes.append({True: "pass", False: "fail", None: "na"}[m.passed])
+            where_t = "" if m.max_time is None else f"{m.max_time:.2f}"
+            where_s = "" if m.max_station is None else f"{m.max_station:.1f}"
+            rows.append([esc(c.mode.replace("_", " ")), esc(m.signal), esc(unit), rms, mx, where_t, where_s,
+                         esc(m.threshold_text), verdict])
+    return table_html(header, rows, left=3, row_classes=classes).replace(
+        "<td class=\"\">informational", "<td class=\"l\">informational")
 
 
 def validation_sections(cases, traces: Mapping[str, Mapping[str, object]],
                         comparisons: Sequence[Comparison], identity: Mapping[str, object],
                         parameters_by_case: Mapping[str, Mapping[str, object]],
-                        notes_by_case: Mapping[str, str] | None = None) -> list[Section]:
+                        notes_by_case: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None,
+                        figures: Mapping[str, list] | None = None, figure_kind: str = "svg") -> list[Section]:
     sections: list[Section] = []
     n_pass = sum(1 for c in comparisons for m in c.metrics if m.passed)
     n_fail = sum(1 for c in comparisons for m in c.metrics if m.passed is False)
     n_na = sum(1 for c in comparisons for m in c.metrics if m.passed is None)
-    summary = (f"<p>{len(comparisons)} runs of {len(cases)} case(s): {n_pass} metrics passed, {n_fail} failed, "
-               f"{n_na} without a threshold. Errors are FMU minus reference at the reference's sample times; "
-               f"each case's section below has the full table and the plots.</p>")
+    summary = tested_against_html(cases, comparisons, identity, parameters_by_case)
+    summary += (f"<h3>Key errors</h3><p>{len(comparisons)} runs of {len(cases)} case(s): {n_pass} metrics judged and "
+                f"passed, {n_fail} failed, {n_na} informational (each with its reason in the case's table). Errors "
+                f"are FMU minus reference at the reference's sample times.</p>")
     sections.append(Section("Validation summary", summary + key_metrics_table_html(comparisons)))
     by_case = {}
     for c in comparisons:
@@ -314,12 +549,16 @@ def validation_sections(cases, traces: Mapping[str, Mapping[str, object]],
         html = ""
         if notes_by_case and notes_by_case.get(case.name):
             html += f"<p>{esc(notes_by_case[case.name])}</p>"
+        cmp = by_case.get(case.name, {})
+        html += weak_correlation_note(case, list(cmp.values()))
+        html += metrics_table_html(list(cmp.values()), case)
         if case.thresholds.notes:
             html += f"<p class=\"small\">Thresholds: {esc(case.thresholds.notes)}</p>"
-        cmp = by_case.get(case.name, {})
-        html += metrics_table_html(list(cmp.values()))
-        sections.append(Section(f"Case {case.name}", html, case_figures(case, traces.get(case.name, {}), cmp)))
-    ident = identity_html(identity) + "<h3>Parameters given to the FMU</h3>" + parameters_html(parameters_by_case)
+        figs = (figures or {}).get(case.name)
+        if figs is None:
+            figs = case_figures_for(case, traces.get(case.name, {}), cmp, figure_kind)
+        sections.append(Section(f"Case {case.name}", html, list(figs)))
+    ident = identity_html(identity) + "<h3>Parameters given to the FMU</h3>" + parameters_html(parameters_by_case, units)
     prov = []
     for case in cases:
         text = case.readme.strip() or "(the case has no ReadMe.md)"

@@ -8,6 +8,7 @@ thresholds.json (harness.metrics) and written as metrics.csv and a self-containe
 """
 from __future__ import annotations
 
+import os
 import platform
 import shlex
 import sys
@@ -42,6 +43,9 @@ class ValidationRun:
     parameters: dict[str, dict[str, object]] = field(default_factory=dict)
     notes: dict[str, str] = field(default_factory=dict)
     elapsed: float = 0.0
+    figures: dict[str, list] = field(default_factory=dict)  # per case, made with the runs (RunOptions.figures)
+    units: dict[str, str] = field(default_factory=dict)      # the FMU's parameter units
+    echoed: bool = False                                     # the per-run lines were printed as runs finished
 
     @property
     def all_passed(self) -> bool:
@@ -63,69 +67,190 @@ def fmu_identity(fmu: LoadedFmu) -> dict[str, object]:
             "generation tool": md.generationTool or "", "FMI version": md.fmiVersion}
 
 
+@dataclass(frozen=True)
+class RunOptions:
+    """How the runs are made (picklable: it travels to worker processes and Dask workers).
+
+    The defaults are the fast path; replay="fmpy", fast_driver=False, figures="png" and workers=1 in
+    run_validation give the former code path (fmpy's Python loop, the numpy driver, matplotlib PNGs,
+    one case after the other), which benchmarks/bench_validation.py measures against."""
+
+    modes: tuple[str, ...] = MODES
+    step: float = DEFAULT_STEP
+    car: str | None = None
+    replay: str = "c"            # open loop: "c" (harness/fmi/replay.c) or "fmpy" (the Python loop)
+    fast_driver: bool = True     # the driver's scalar look-ups (bit for bit the numpy ones) or numpy
+    figures: str | None = "svg"  # per-case figures made with the runs: "svg", "png" (matplotlib) or None
+
+
+@dataclass
+class CaseResult:
+    """Everything one case contributes to a ValidationRun (made in a worker or in this process)."""
+
+    name: str
+    parameters: dict[str, object]
+    traces: dict[str, Trace] = field(default_factory=dict)
+    comparisons: list[Comparison] = field(default_factory=list)
+    figures: list[tuple[str, object]] | None = None
+    steps: int = 0
+
+
 def simulate_case(sim: CoSimulator, case: Case, mode: str, car: CarPreset, step: float = DEFAULT_STEP,
-                  progress: Callable[[int], None] | None = None) -> Trace:
+                  progress: Callable[[int], None] | None = None, replay: str = "c",
+                  fast_driver: bool = True) -> Trace:
     if mode == "open_loop":
-        return run_open_loop(sim, case, car.parameters, step=step, progress=progress)
+        return run_open_loop(sim, case, car.parameters, step=step, progress=progress, use_c=replay == "c")
     if mode == "closed_loop":   # the reference's driver, with the car's slip mapping
-        return run_closed_loop(sim, case, car.parameters, controller_for_case(case, car, step), step=step,
-                               progress=progress)
+        controller = controller_for_case(case, car, step)
+        controller.driver.fast = fast_driver
+        return run_closed_loop(sim, case, car.parameters, controller, step=step, progress=progress)
     raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
 
 
-def _simulate_all(fmu: LoadedFmu, cases: list[Case], modes: Sequence[str], step: float, car: str | None,
-                  progress: bool) -> ValidationRun:
+def validate_case(sim: CoSimulator, case: Case, options: RunOptions,
+                  progress: Callable[[int], None] | None = None) -> CaseResult:
+    """Runs one case in every mode, compares each run with the reference, makes the case's figures."""
+    preset = car_for(case, options.car)
+    res = CaseResult(case.name, {"car": preset.name, "driven_axle": preset.driven_axle, **preset.parameters})
+    for mode in options.modes:
+        n = len(case_grid(case, options.step)) - 1
+        res.steps += n
+        try:
+            trace = simulate_case(sim, case, mode, preset, options.step, progress, options.replay, options.fast_driver)
+        except FmuError as exc:  # the FMU refused to start this run: report it, go on with the rest
+            if progress is not None:
+                progress(n)
+            res.comparisons.append(failed_comparison(case, mode, str(exc)))
+            continue
+        res.traces[mode] = trace
+        res.comparisons.append(compare(case, trace))
+    if options.figures:
+        from harness.report import case_figures_for
+        res.figures = case_figures_for(case, res.traces, {c.mode: c for c in res.comparisons}, options.figures)
+    return res
+
+
+def _validate_case_job(fmu_path: str, case: Case, options: RunOptions) -> CaseResult:
+    """validate_case in a worker process (or on a Dask worker): its own FMU instance."""
+    with CoSimulator(str(fmu_path)) as sim:
+        return validate_case(sim, case, options)
+
+
+def _simulate_all(fmu: LoadedFmu, cases: list[Case], options: RunOptions, progress: bool, workers: int,
+                  dask: str | None, echo: Callable[[str], None] | None) -> ValidationRun:
     from tqdm import tqdm
     for case in cases:
         check_fmu_variables(fmu, case)
+        car_for(case, options.car)  # a bad --car fails here, before any run
     run = ValidationRun(cases=cases)
     run.identity = fmu_identity(fmu)
     from harness.report import git_revision
     run.identity.update({
-        "git revision": git_revision(), "communication step": f"{step} s", "modes": ", ".join(modes),
+        "git revision": git_revision(), "communication step": f"{options.step} s", "modes": ", ".join(options.modes),
         "command": " ".join(shlex.quote(a) for a in [Path(sys.executable).name, "-m", "harness"] + sys.argv[1:]),
         "Python / platform": f"{platform.python_version()} / {platform.platform()}",
     })
-    cars = {c.name: car_for(c, car) for c in cases}
-    total = sum((len(case_grid(c, step)) - 1) * len(modes) for c in cases)
-    sim = CoSimulator(fmu)
+    run.units = {n: fmu.unit(n) or "" for n in _parameter_names(fmu)}
+    total = sum((len(case_grid(c, options.step)) - 1) * len(options.modes) for c in cases)
     bar = tqdm(total=total, unit="step", desc="co-simulation", disable=not progress, mininterval=0.3,
                file=sys.stderr, dynamic_ncols=True)
+    results: dict[str, CaseResult] = {}
+
+    def finished(res: CaseResult) -> None:
+        results[res.name] = res
+        if echo is not None:
+            for c in res.comparisons:
+                (bar.write if progress else echo)(summary_line(c))
+
     try:
-        for case in cases:
-            preset = cars[case.name]
-            run.parameters[case.name] = {"car": preset.name, "driven_axle": preset.driven_axle, **preset.parameters}
-            for mode in modes:
-                bar.set_postfix_str(f"{case.name} {mode}")
-                try:
-                    trace = simulate_case(sim, case, mode, preset, step, progress=bar.update)
-                except FmuError as exc:  # the FMU refused to start this run: report it, go on with the rest
-                    bar.update(len(case_grid(case, step)) - 1)
-                    run.comparisons.append(failed_comparison(case, mode, str(exc)))
-                    continue
-                run.traces.setdefault(case.name, {})[mode] = trace
-                run.comparisons.append(compare(case, trace))
+        if dask or workers > 1:
+            for res in _run_parallel(fmu, cases, options, workers, dask, bar):
+                finished(res)
+        else:
+            sim = CoSimulator(fmu)
+            try:
+                for case in cases:
+                    bar.set_postfix_str(case.name)
+                    finished(validate_case(sim, case, options, progress=bar.update))
+            finally:
+                sim.close()
     finally:
         bar.close()
-        sim.close()
+    for case in cases:  # the serial order, whatever order the runs finished in
+        res = results[case.name]
+        run.parameters[case.name] = res.parameters
+        if res.traces:
+            run.traces[case.name] = res.traces
+        run.comparisons.extend(res.comparisons)
+        if res.figures is not None:
+            run.figures[case.name] = res.figures
+    run.echoed = echo is not None
     return run
+
+
+def _run_parallel(fmu: LoadedFmu, cases: list[Case], options: RunOptions, workers: int, dask: str | None, bar):
+    """Yields the CaseResults as they finish: on a Dask cluster (scheduler address) or in worker processes."""
+    jobs = sorted(cases, key=lambda c: -(c.stop_time - c.start_time))  # longest first: shorter tail
+    if dask:
+        from distributed import Client, as_completed
+        with Client(dask, timeout="20s") as client:
+            futures = [client.submit(_validate_case_job, str(fmu.path), c, options, pure=False) for c in jobs]
+            for fut in as_completed(futures):
+                res = fut.result()
+                bar.update(res.steps)
+                yield res
+        return
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [pool.submit(_validate_case_job, str(fmu.path), c, options) for c in jobs]
+        for fut in cf.as_completed(futures):
+            res = fut.result()
+            bar.update(res.steps)
+            yield res
+
+
+def _parameter_names(fmu: LoadedFmu) -> list[str]:
+    return [v.name for v in fmu.model_description.modelVariables if v.causality == "parameter"]
+
+
+def default_workers(n_cases: int) -> int:
+    """Worker processes for n cases: one per core, at most one per case."""
+    return max(1, min(n_cases, os.cpu_count() or 1))
 
 
 def run_validation(fmu_path: str | Path | None = None, case_names: Sequence[str] | None = None,
                    modes: Sequence[str] = MODES, step: float = DEFAULT_STEP, car: str | None = None,
-                   reference_dir: str | Path | None = None, progress: bool = True) -> ValidationRun:
-    """Co-simulates the FMU on the cases (default: all under the reference folder) in each mode."""
+                   reference_dir: str | Path | None = None, progress: bool = True, workers: int | None = None,
+                   dask: str | None = None, replay: str = "c", fast_driver: bool = True,
+                   figures: str | None = "svg", echo: Callable[[str], None] | None = None) -> ValidationRun:
+    """Co-simulates the FMU on the cases (default: all under the reference folder) in each mode.
+
+    workers: processes running cases side by side (default one per core, at most one per case; 1: all
+    in this process); dask: the address of a Dask scheduler (tcp://host:port) to run the cases on
+    instead. The results are the same whichever runs them. figures: the per-case report figures are
+    made with the runs ("svg"; "png": matplotlib; None: later, by validation_report). echo: called with
+    each run's one-line summary as soon as its case has finished (e.g. print)."""
     if not step > 0:
         raise ValueError(f"communication step must be positive, got {step}")
+    if replay not in ("c", "fmpy"):
+        raise ValueError(f"replay must be 'c' or 'fmpy', got {replay!r}")
+    if figures not in (None, "svg", "png"):
+        raise ValueError(f"figures must be 'svg', 'png' or None, got {figures!r}")
     reference_dir = default_reference_dir() if reference_dir is None else Path(reference_dir)
     started = _time.perf_counter()
     cases = load_cases(case_names, reference_dir)
     if not cases:
         raise ValueError(f"no reference case found under {reference_dir} (generate them with "
                          f"`python -m harness reference`)")
+    options = RunOptions(tuple(modes), float(step), car, replay, fast_driver, figures)
+    workers = default_workers(len(cases)) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
     fmu = LoadedFmu.load(fmu_path if fmu_path is not None else default_fmu_path())
     try:
-        run = _simulate_all(fmu, cases, modes, step, car, progress)
+        run = _simulate_all(fmu, cases, options, progress, workers, dask, echo)
     finally:
         fmu.cleanup()
     run.notes = paper_bar_notes(run.comparisons)
@@ -152,12 +277,23 @@ def paper_bar_notes(comparisons: Sequence[Comparison]) -> dict[str, str]:
     return {k: v.rstrip(";") + "." for k, v in notes.items()}
 
 
-def validation_report(run: ValidationRun, title: str = "LT-CAR FMU validation against reference traces"):
+def validation_report(run: ValidationRun, title: str = "LT-CAR FMU validation against reference traces",
+                      figures: str = "svg"):
+    """The report of a run; the per-case figures made with the runs are used when the run has them,
+    else they are made here (figures: "svg", or "png" for the former matplotlib figures)."""
     from harness.report import Report, validation_sections
     report = Report(title, intro_html=READING_GUIDE)
+    made = {k: v for k, v in run.figures.items()} if figures == _figure_kind(run) else None
     report.extend(validation_sections(run.cases, run.traces, run.comparisons, run.identity, run.parameters,
-                                      run.notes))
+                                      run.notes, run.units, made, figures))
     return report
+
+
+def _figure_kind(run: ValidationRun) -> str | None:
+    for figs in run.figures.values():
+        for _, img in figs:
+            return "svg" if isinstance(img, str) else "png"
+    return None
 
 
 READING_GUIDE = """<p class="small">How to read this report: every case is run twice, <b>open loop</b> (the
@@ -169,7 +305,8 @@ the model drives the manoeuvre). Errors are FMU minus reference at the reference
 <i>position error</i> the distance at equal time (it also counts lag along the path). Speeds are those of
 the rear contact point in the body frame (v_x forward, v_y right). Axle loads are in N, positive in
 compression; <i>load correlation</i> r measures how well the load transfer follows the reference's (the CSV
-gives 1 - r). Green rows pass the case's threshold, red rows fail, grey rows have no threshold.</p>"""
+gives 1 - r). Green rows pass the case's threshold, red rows fail, grey rows are informational (the row says
+why).</p>"""
 
 
 def write_outputs(run: ValidationRun, out: str | Path, report=None) -> tuple[Path, Path]:
@@ -184,7 +321,13 @@ def write_outputs(run: ValidationRun, out: str | Path, report=None) -> tuple[Pat
 
 
 def print_summary(run: ValidationRun, file=sys.stdout) -> None:
+    """The per-run lines (unless they were printed as the runs finished) and a count of the verdicts."""
+    if not run.echoed:
+        for c in run.comparisons:
+            print(summary_line(c), file=file)
     for c in run.comparisons:
-        print(summary_line(c), file=file)
         if c.failure:
-            print(f"  {c.failure}", file=file)
+            print(f"  {c.case} [{c.mode}]: {c.failure}", file=file)
+    verdicts = [c.passed for c in run.comparisons]
+    print(f"{len(verdicts)} runs of {len(run.cases)} case(s): {verdicts.count(True)} passed, "
+          f"{verdicts.count(False)} failed, {verdicts.count(None)} without thresholds", file=file)
