@@ -254,11 +254,16 @@ def case_figures(case, traces: Mapping[str, object], comparisons: Mapping[str, C
     return out
 
 
-def case_figures_svg(case, traces: Mapping[str, object], comparisons: Mapping[str, Comparison]) -> list[tuple[str, str]]:
-    """The plots of one case as inline SVG (harness.svgplot): the path seen from above beside the lateral
-    offset from the reference's path against station; speeds, yaw rate, heading and axle loads against
-    time; the other errors against station."""
-    from harness.svgplot import PALETTE, Panel, figure_svg
+FIGURE_KINDS = ("png", "svg", "matplotlib")
+
+
+def case_figures_drawn(case, traces: Mapping[str, object], comparisons: Mapping[str, Comparison],
+                       kind: str = "png") -> list[tuple[str, bytes | str]]:
+    """The plots of one case drawn by harness.lineplot, as PNG (kind="png") or inline SVG ("svg"): the path
+    seen from above beside the lateral offset from the reference's path against station; speeds, yaw
+    rate, heading and axle loads against time; the other errors against station."""
+    from harness.lineplot import PALETTE, Panel, figure_png, figure_svg
+    figure_svg = figure_svg if kind == "svg" else figure_png
     ref = case.reference
     win = (ref.time >= case.start_time - 1e-9) & (ref.time <= case.stop_time + 1e-9)
     rt = ref.time[win]
@@ -266,25 +271,31 @@ def case_figures_svg(case, traces: Mapping[str, object], comparisons: Mapping[st
     ref_style = dict(color=PALETTE["reference"], width=2.2, opacity=0.6)
     out: list[tuple[str, str]] = []
 
-    above = Panel(xlabel="east y [m]", ylabel="north x [m]", title="seen from above (equal scales)", equal=True,
+    above = Panel(xlabel="east y [m]", ylabel="north x [m]", title="from above", equal=True,
                   legend=True)
     above.add(ref["y"][win], ref["x"][win], label="reference", **ref_style)
     for mode, tr in traces.items():
         above.add(tr["y"], tr["x"], label=f"FMU {words.get(mode, mode)}", color=PALETTE.get(mode, "#333"), width=1.3)
     above.add(ref["y"][win][:1], ref["x"][win][:1], label="start", color=PALETTE["start"], marker=True)
-    offset = Panel(xlabel="station along the reference's path [m]", ylabel="lateral offset [m] (+ right)",
-                   title="FMU's lateral offset from the reference car's path", zero_line=True, legend=True)
+    offsets = []
     for mode, c in comparisons.items():
-        if len(c.station):
-            offset.add(c.station, c.errors["path_error"], label=words.get(mode, mode), color=PALETTE.get(mode, "#333"))
-            bound = c.metric("path_error").bound
-            if bound is not None and bound.max is not None:
-                for sign in (1, -1):
-                    offset.add(c.station[[0, -1]], [sign * bound.max] * 2, color=PALETTE.get(mode, "#333"), width=1,
-                               dash="5 4", label=f"{words.get(mode, mode)} bound +-{bound.max:g} m" if sign > 0 else "")
-    out.append((f"{case.name}: the path of the reference car and of the FMU (left), and how far the FMU runs beside "
-                "the reference's path along it (right; dashed: the judged maximum)",
-                figure_svg([above, offset], ncols=2, col_widths=[1, 1.9], panel_height=330)))
+        if not len(c.station):
+            continue
+        m = c.metric("path_error")
+        judged = "judged" if m.bound is not None else "drift, informational"
+        pn = Panel(xlabel="station along the reference's path [m]", ylabel="offset from the reference path [m]",
+                   title=f"{words.get(mode, mode)} ({judged})", zero_line=True)
+        pn.add(c.station, c.errors["path_error"], color=PALETTE.get(mode, "#333"))
+        if m.bound is not None and m.bound.max is not None:
+            pn.legend = True
+            for sign in (1, -1):
+                pn.add(c.station[[0, -1]], [sign * m.bound.max] * 2, color="#c00", width=1, dash="5 4",
+                       label=f"bound +-{m.bound.max:g} m" if sign > 0 else "")
+        offsets.append(pn)
+    out.append((f"{case.name}: the paths of the reference car and of the FMU seen from above (left), and how far the "
+                "FMU runs beside the reference car's path, against the station along it (dashed: the judged maximum)",
+                figure_svg([above] + offsets, ncols=1 + len(offsets), col_widths=[1] + [1.45] * len(offsets),
+                           panel_height=330)))
 
     panels = []
     for name, label, scale in (("v_x", "v_x [m/s]", 1.0), ("v_y", "v_y [m/s]", 1.0),
@@ -314,9 +325,13 @@ def case_figures_svg(case, traces: Mapping[str, object], comparisons: Mapping[st
     return out
 
 
-def case_figures_for(case, traces, comparisons, kind: str = "svg") -> list[tuple[str, bytes | str]]:
-    """The case's figures as SVG (the default) or as the former matplotlib PNGs (kind="png")."""
-    return case_figures_svg(case, traces, comparisons) if kind == "svg" else case_figures(case, traces, comparisons)
+def case_figures_for(case, traces, comparisons, kind: str = "png") -> list[tuple[str, bytes | str]]:
+    """The case's figures: "png" or "svg" drawn by harness.lineplot, "matplotlib" the former figures."""
+    if kind not in FIGURE_KINDS:
+        raise ValueError(f"figure kind must be one of {', '.join(FIGURE_KINDS)}, got {kind!r}")
+    if kind == "matplotlib":
+        return case_figures(case, traces, comparisons)
+    return case_figures_drawn(case, traces, comparisons, kind)
 
 
 # -- the validation sections
@@ -402,6 +417,10 @@ def _reference_text(case) -> str:
     return ", ".join(parts)
 
 
+def _which(names: Sequence[str], cases) -> str:
+    return f"all {len(names)} cases" if len(names) == len(cases) and len(cases) > 1 else ", ".join(names)
+
+
 def tested_against_html(cases, comparisons: Sequence[Comparison], identity: Mapping[str, object],
                         parameters_by_case: Mapping[str, Mapping[str, object]]) -> str:
     """The top of the report: what was validated against what, the verdict per case and mode, the limits."""
@@ -415,15 +434,15 @@ def tested_against_html(cases, comparisons: Sequence[Comparison], identity: Mapp
     rows = [["FMU under test", f"<code>{esc(identity.get('model name', ''))}</code>, GUID <code>{esc(identity.get('FMU GUID', ''))}</code>, "
              f"sha256 <code>{esc(sha[:16])}...</code> (full identity at the end)"]]
     for text, names in refs.items():
-        rows.append(["reference", f"{esc(text)} <span class=\"small\">({esc(', '.join(names))})</span>"])
+        rows.append(["reference", f"{esc(text)} <span class=\"small\">({esc(_which(names, cases))})</span>"])
     for name, names in presets.items():
         rows.append(["car the FMU ran with", f"preset <code>{esc(name)}</code> (named by each case's thresholds.json "
                      f"unless <code>--car</code> was given; fitted to the reference car, reference_data/README.md) "
-                     f"<span class=\"small\">({esc(', '.join(names))})</span>"])
+                     f"<span class=\"small\">({esc(_which(names, cases))})</span>"])
     rows.append(["thresholds", "each case's <code>thresholds.json</code>: bounds on the RMS and maximum error per "
                  "signal and mode, their rationale in reference_data/README.md (Thresholds); a signal without a bound "
                  "is informational, with the reason given in its row"])
-    html = table_html(["", ""], rows, left=2)
+    html = table_html(["item", "what"], rows, left=2)
     modes = list(dict.fromkeys(c.mode for c in comparisons))
     word = {True: "PASS", False: "FAIL", None: "not judged"}
     cls = {True: "pass", False: "fail", None: "na"}
@@ -504,35 +523,47 @@ def weak_correlation_note(case, comparisons: Sequence[Comparison], below: float 
 
 
 def metrics_table_html(comparisons: Sequence[Comparison], case=None) -> str:
-    header = ["mode", "signal", "unit", "RMS error", "max error", "max at t [s]", "at station [m]",
-              "threshold", "result"]
-    rows, classes = [], []
-    for c in comparisons:
-        for m in c.metrics:
-            if m.signal.endswith("_correlation"):
-                rms = f"r = {_corr(m.correlation)}"
-                mx = ""
-                unit = "1"
+    """One row per signal, the modes side by side: RMS / max error (where the maximum is), the bound, the
+    verdict; an informational cell says why it is not judged."""
+    cls = {True: "pass", False: "fail", None: "na"}
+    head = ['<th class="l" rowspan="2">signal</th><th class="l" rowspan="2">unit</th>']
+    head += [f'<th colspan="3">{esc(c.mode.replace("_", " "))}</th>' for c in comparisons]
+    sub = "".join('<th>RMS / max error<br><span class="small">max at t, station</span></th><th>bound</th>'
+                  '<th class="l">result</th>' for _ in comparisons)
+    rows = ["<table><tr>" + "".join(head) + "</tr><tr>" + sub + "</tr>"]
+    signals = list(dict.fromkeys(m.signal for c in comparisons for m in c.metrics))
+    for sig in signals:
+        unit = "1" if sig.endswith("_correlation") else SIGNAL_UNITS.get(sig, "")
+        cells = [f'<td class="l">{esc(sig)}</td><td class="l">{esc(unit)}</td>']
+        for c in comparisons:
+            try:
+                m = c.metric(sig)
+            except KeyError:
+                cells.append("<td></td><td></td><td></td>")
+                continue
+            if sig.endswith("_correlation"):
+                value = f"r = {_corr(m.correlation)}"
             else:
-                rms, mx, unit = _num(m.rms_error), _num(m.max_error), SIGNAL_UNITS.get(m.signal, "")
+                value = f"{_num(m.rms_error, 3)} / {_num(m.max_error, 3)}"
+                if m.max_time is not None and sig != "time_not_simulated":
+                    value += f'<br><span class="small">{m.max_time:.2f} s, {m.max_station:.0f} m</span>'
             if m.passed is None:
-                verdict = f'informational: <span class="small">{esc(informational_reason(c, m, case))}</span>'
+                verdict = f'<span class="small">informational: {esc(informational_reason(c, m, case))}</span>'
             else:
                 verdict = {True: "pass", False: "FAIL"}[m.passed]
-            classes.append({True: "pass", False: "fail", None: "na"}[m.passed])
-            where_t = "" if m.max_time is None else f"{m.max_time:.2f}"
-            where_s = "" if m.max_station is None else f"{m.max_station:.1f}"
-            rows.append([esc(c.mode.replace("_", " ")), esc(m.signal), esc(unit), rms, mx, where_t, where_s,
-                         esc(m.threshold_text), verdict])
-    return table_html(header, rows, left=3, row_classes=classes).replace(
-        "<td class=\"\">informational", "<td class=\"l\">informational")
+            k = cls[m.passed]
+            cells.append(f'<td class="{k}">{value}</td><td class="{k}">{esc(m.threshold_text.replace(" <= ", " ≤ "))}</td>'
+                         f'<td class="l {k}">{verdict}</td>')
+        rows.append("<tr>" + "".join(cells) + "</tr>")
+    rows.append("</table>")
+    return "".join(rows)
 
 
 def validation_sections(cases, traces: Mapping[str, Mapping[str, object]],
                         comparisons: Sequence[Comparison], identity: Mapping[str, object],
                         parameters_by_case: Mapping[str, Mapping[str, object]],
                         notes_by_case: Mapping[str, str] | None = None, units: Mapping[str, str] | None = None,
-                        figures: Mapping[str, list] | None = None, figure_kind: str = "svg") -> list[Section]:
+                        figures: Mapping[str, list] | None = None, figure_kind: str = "png") -> list[Section]:
     sections: list[Section] = []
     n_pass = sum(1 for c in comparisons for m in c.metrics if m.passed)
     n_fail = sum(1 for c in comparisons for m in c.metrics if m.passed is False)

@@ -46,6 +46,7 @@ class ValidationRun:
     figures: dict[str, list] = field(default_factory=dict)  # per case, made with the runs (RunOptions.figures)
     units: dict[str, str] = field(default_factory=dict)      # the FMU's parameter units
     echoed: bool = False                                     # the per-run lines were printed as runs finished
+    figure_kind: str | None = None                           # the kind of `figures`
 
     @property
     def all_passed(self) -> bool:
@@ -71,7 +72,7 @@ def fmu_identity(fmu: LoadedFmu) -> dict[str, object]:
 class RunOptions:
     """How the runs are made (picklable: it travels to worker processes and Dask workers).
 
-    The defaults are the fast path; replay="fmpy", fast_driver=False, figures="png" and workers=1 in
+    The defaults are the fast path; replay="fmpy", fast_driver=False, figures="matplotlib" and workers=1 in
     run_validation give the former code path (fmpy's Python loop, the numpy driver, matplotlib PNGs,
     one case after the other), which benchmarks/bench_validation.py measures against."""
 
@@ -80,7 +81,7 @@ class RunOptions:
     car: str | None = None
     replay: str = "c"            # open loop: "c" (harness/fmi/replay.c) or "fmpy" (the Python loop)
     fast_driver: bool = True     # the driver's scalar look-ups (bit for bit the numpy ones) or numpy
-    figures: str | None = "svg"  # per-case figures made with the runs: "svg", "png" (matplotlib) or None
+    figures: str | None = "png"  # per-case figures made with the runs: "png", "svg", "matplotlib" or None
 
 
 @dataclass
@@ -185,6 +186,7 @@ def _simulate_all(fmu: LoadedFmu, cases: list[Case], options: RunOptions, progre
         if res.figures is not None:
             run.figures[case.name] = res.figures
     run.echoed = echo is not None
+    run.figure_kind = options.figures
     return run
 
 
@@ -224,20 +226,21 @@ def run_validation(fmu_path: str | Path | None = None, case_names: Sequence[str]
                    modes: Sequence[str] = MODES, step: float = DEFAULT_STEP, car: str | None = None,
                    reference_dir: str | Path | None = None, progress: bool = True, workers: int | None = None,
                    dask: str | None = None, replay: str = "c", fast_driver: bool = True,
-                   figures: str | None = "svg", echo: Callable[[str], None] | None = None) -> ValidationRun:
+                   figures: str | None = "png", echo: Callable[[str], None] | None = None) -> ValidationRun:
     """Co-simulates the FMU on the cases (default: all under the reference folder) in each mode.
 
     workers: processes running cases side by side (default one per core, at most one per case; 1: all
     in this process); dask: the address of a Dask scheduler (tcp://host:port) to run the cases on
     instead. The results are the same whichever runs them. figures: the per-case report figures are
-    made with the runs ("svg"; "png": matplotlib; None: later, by validation_report). echo: called with
+    made with the runs (harness.report.FIGURE_KINDS: "png", "svg", "matplotlib" the former figures; None:
+    later, by validation_report). echo: called with
     each run's one-line summary as soon as its case has finished (e.g. print)."""
     if not step > 0:
         raise ValueError(f"communication step must be positive, got {step}")
     if replay not in ("c", "fmpy"):
         raise ValueError(f"replay must be 'c' or 'fmpy', got {replay!r}")
-    if figures not in (None, "svg", "png"):
-        raise ValueError(f"figures must be 'svg', 'png' or None, got {figures!r}")
+    if figures not in (None, "png", "svg", "matplotlib"):
+        raise ValueError(f"figures must be 'png', 'svg', 'matplotlib' or None, got {figures!r}")
     reference_dir = default_reference_dir() if reference_dir is None else Path(reference_dir)
     started = _time.perf_counter()
     cases = load_cases(case_names, reference_dir)
@@ -278,22 +281,16 @@ def paper_bar_notes(comparisons: Sequence[Comparison]) -> dict[str, str]:
 
 
 def validation_report(run: ValidationRun, title: str = "LT-CAR FMU validation against reference traces",
-                      figures: str = "svg"):
-    """The report of a run; the per-case figures made with the runs are used when the run has them,
-    else they are made here (figures: "svg", or "png" for the former matplotlib figures)."""
+                      figures: str | None = None):
+    """The report of a run; the per-case figures made with the runs are used when the run has them (of the
+    kind asked, default: the run's), else they are made here ("png", "svg", or "matplotlib")."""
     from harness.report import Report, validation_sections
     report = Report(title, intro_html=READING_GUIDE)
-    made = {k: v for k, v in run.figures.items()} if figures == _figure_kind(run) else None
+    figures = figures or run.figure_kind or "png"
+    made = run.figures if figures == run.figure_kind else None
     report.extend(validation_sections(run.cases, run.traces, run.comparisons, run.identity, run.parameters,
                                       run.notes, run.units, made, figures))
     return report
-
-
-def _figure_kind(run: ValidationRun) -> str | None:
-    for figs in run.figures.values():
-        for _, img in figs:
-            return "svg" if isinstance(img, str) else "png"
-    return None
 
 
 READING_GUIDE = """<p class="small">How to read this report: every case is run twice, <b>open loop</b> (the
