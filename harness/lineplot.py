@@ -104,6 +104,12 @@ def simplify(px: np.ndarray, py: np.ndarray, tol: float = 0.25) -> list[np.ndarr
     return pieces
 
 
+def _finite_runs(px: np.ndarray, py: np.ndarray) -> list[np.ndarray]:
+    """The indices of the finite stretches of a line (no thinning: a raster canvas draws every point)."""
+    idx = np.flatnonzero(np.isfinite(px) & np.isfinite(py))
+    return np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if len(idx) else []
+
+
 def _path_d(px: np.ndarray, py: np.ndarray, pieces: list[np.ndarray]) -> str:
     """SVG path data of the kept points, one decimal, a subpath per piece."""
     out = []
@@ -132,6 +138,8 @@ def _range(values: list[np.ndarray]) -> tuple[float, float]:
 
 class SvgCanvas:
     """Collects SVG elements (coordinates in figure pixels)."""
+
+    thin = True  # lines are thinned to the pixels (simplify): every point costs bytes
 
     def __init__(self, width: float, height: float, font: float) -> None:
         self.width, self.height, self.font = width, height, font
@@ -194,6 +202,8 @@ def _font_file(bold: bool = False) -> str | None:
 
 class PngCanvas:
     """Draws the same elements with Pillow at `scale` times the size, then reduces (smooth lines)."""
+
+    thin = False  # Pillow draws every point in C, faster than thinning them in Python
 
     def __init__(self, width: float, height: float, font: float, scale: int = 2) -> None:
         from PIL import Image, ImageDraw, ImageFont
@@ -266,7 +276,7 @@ class PngCanvas:
         img = self.img.resize((int(round(self.width)), int(round(self.height))), self._Image.BOX)
         img = img.quantize(colors=64, method=self._Image.Quantize.FASTOCTREE)
         buf = io.BytesIO()
-        img.save(buf, format="PNG", compress_level=9)
+        img.save(buf, format="PNG", compress_level=6)
         return buf.getvalue()
 
 
@@ -342,7 +352,7 @@ def draw_panel(cv, p: Panel, x0: float, y0: float, w: float, h: float) -> None:
             if len(px) and math.isfinite(px[0]) and math.isfinite(py[0]):
                 cv.circle(float(px[0]), float(py[0]), 4, ln.color)
             continue
-        pieces = [k for k in simplify(px, py) if len(k) >= 2]
+        pieces = [k for k in (simplify(px, py) if cv.thin else _finite_runs(px, py)) if len(k) >= 2]
         if pieces:
             cv.polyline(px, py, pieces, ln.color, ln.width, ln.dash, ln.opacity, clip=box)
     if p.legend:

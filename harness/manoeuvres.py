@@ -204,12 +204,22 @@ class RoadPath:
         i0 = int(round(self._wrap1(float(s_hint)) / length * (n - 1))) if length > 0 else 0
         w = int(math.ceil(window / max(step, 1e-9)))
         lo, hi = i0 - w, i0 + w
-        if self.closed:
-            if lo < 0 or hi > n - 2:  # the window wraps past the start: the general search
+        if self.closed and (lo < 0 or hi > n - 2):
+            # the window wraps past the start: the index list runs lo mod (n - 1) .. n - 2, then 0 .. ; the
+            # first minimum over it is the first part's unless the second part has a strictly smaller one
+            m = n - 1
+            if hi - lo + 1 > m:
                 return self.project_numpy(x, y, s_hint, window)
+            a0, a1, b1 = lo % m, m, hi % m + 1  # [a0, a1) then [0, b1)
+            ia = a0 + self._nearest(a0, a1, x, y)
+            ib = self._nearest(0, b1, x, y)
+            da = (xl[ia] - x) ** 2 + (yl[ia] - y) ** 2
+            db = (xl[ib] - x) ** 2 + (yl[ib] - y) ** 2
+            i = ib if db < da else ia
         else:
-            lo, hi = max(lo, 0), min(hi, n - 1)
-        i = lo + self._nearest(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
+            if not self.closed:
+                lo, hi = max(lo, 0), min(hi, n - 1)
+            i = lo + self._nearest(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
         best = None
         for j in (i - 1, i):  # refine on the neighbouring chords
             if self.closed:
