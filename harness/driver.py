@@ -153,15 +153,16 @@ class Driver:
             if self._last is not None and t > self._last[0]:
                 psi_dot = math.remainder(psi - self._last[1], 2.0 * math.pi) / (t - self._last[0])
         self._last = (float(t), float(psi))
-        s, e = self.locate(x, y)
+        s, e, psi_s, kappa_s = path.project_full(x, y, self.station)  # locate(), plus the path at s
+        self.station, self.lateral_offset = s, e
         v = max(float(v), 0.1)
         L_p = max(g.preview_min, g.preview_time * v)
-        e_chi = math.remainder(psi + beta - path.heading_at1(s), 2.0 * math.pi)
+        e_chi = math.remainder(psi + beta - psi_s, 2.0 * math.pi)
         e_p = e + L_p * math.sin(e_chi)
         c = path.curvature_at1(s + v * g.feedforward_time) - 2.0 * e_p / (L_p * L_p)
         delta = math.atan(g.wheelbase * c) + g.understeer_gradient * v * v * c
         if g.k_yaw and psi_dot is not None:
-            delta -= g.k_yaw * (psi_dot - v * path.curvature_at1(s))
+            delta -= g.k_yaw * (psi_dot - v * kappa_s)
         return float(min(max(delta, -g.max_steer), g.max_steer))
 
     def acceleration_demand(self, t: float, station: float, v: float) -> float:

@@ -190,12 +190,20 @@ class RoadPath:
         self-approaching paths); without it the whole path. Beyond the ends of an open path the
         station extends along the end tangents (negative before the start).
 
-        With a hint the search runs on a contiguous slice and the refinement on cached Python lists
-        (`lookup`); the result is bit for bit that of `project_numpy`, the plain implementation.
+        With a hint the search runs in C (harness/path_kernel.c) and the refinement on cached Python
+        lists (`lookup`); the result is bit for bit that of `project_numpy`, the plain implementation.
         """
+        s, e, _, _ = self.project_full(x, y, s_hint, window)
+        return s, e
+
+    def project_full(self, x: float, y: float, s_hint: float | None = None,
+                     window: float = 25.0) -> tuple[float, float, float, float]:
+        """`project` plus the path's heading and curvature at the station found (what heading_at and
+        curvature_at give there), from the same table look-up."""
         lk = self.lookup
         if s_hint is None or lk is None or not (math.isfinite(s_hint) and math.isfinite(x) and math.isfinite(y)):
-            return self.project_numpy(x, y, s_hint, window)
+            s, e = self.project_numpy(x, y, s_hint, window)
+            return s, e, float(self.heading_at(s)), float(self.curvature_at(s))
         x, y = float(x), float(y)
         n = lk.n
         sl, xl, yl = lk.xp, lk.cols[0], lk.cols[1]
@@ -209,7 +217,7 @@ class RoadPath:
             # first minimum over it is the first part's unless the second part has a strictly smaller one
             m = n - 1
             if hi - lo + 1 > m:
-                return self.project_numpy(x, y, s_hint, window)
+                return self._project_numpy_full(x, y, s_hint, window)
             a0, a1, b1 = lo % m, m, hi % m + 1  # [a0, a1) then [0, b1)
             ia = a0 + self._nearest(a0, a1, x, y)
             ib = self._nearest(0, b1, x, y)
@@ -219,7 +227,7 @@ class RoadPath:
         else:
             if not self.closed:
                 lo, hi = max(lo, 0), min(hi, n - 1)
-            i = lo + self._nearest(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
+            i = lo + self._nearest.first(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
         best = None
         for j in (i - 1, i):  # refine on the neighbouring chords
             if self.closed:
@@ -244,10 +252,14 @@ class RoadPath:
             s = sl[j0] + t_raw * (sl[j1] - sl[j0])
         sw = self._wrap1(s)
         if sw != s and not self.closed:  # beyond an end: the tangent extension of position_at
-            return self.project_numpy(x, y, s_hint, window)
-        px, py, psi = lk.at(sw, (0, 1, 2))
+            return self._project_numpy_full(x, y, s_hint, window)
+        px, py, psi, kappa = lk.at(sw, (0, 1, 2, 3))
         e = float((x - px) * -math.sin(psi) + (y - py) * math.cos(psi))
-        return float(s), e
+        return float(s), e, psi, kappa
+
+    def _project_numpy_full(self, x, y, s_hint, window):
+        s, e = self.project_numpy(x, y, s_hint, window)
+        return s, e, float(self.heading_at(s)), float(self.curvature_at(s))
 
     def project_numpy(self, x: float, y: float, s_hint: float | None = None,
                       window: float = 25.0) -> tuple[float, float]:

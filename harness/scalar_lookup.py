@@ -67,10 +67,28 @@ class Table1D:
         return r
 
     def at(self, x: float, cols: Sequence[int] = (0,)) -> list[float]:
-        if math.isnan(x):
+        """Several columns at one x (one bracket search; `value`'s arithmetic, inlined)."""
+        if x != x:
             return [x for _ in cols]
-        j, x = self.bracket(x)
-        return [self.value(c, j, x) for c in cols]
+        xp = self.xp
+        if x > xp[-1] or x < xp[0] or x == xp[-1]:
+            j = 0 if x < xp[0] else self.n - 1
+            return [self.cols[c][j] for c in cols]
+        j = bisect_right(xp, x) - 1
+        xj = xp[j]
+        if xj == x:
+            return [self.cols[c][j] for c in cols]
+        dx = xp[j + 1] - xj
+        u = x - xj
+        out = []
+        for c in cols:
+            fp = self.cols[c]
+            f0 = fp[j]
+            r = (fp[j + 1] - f0) / dx * u + f0
+            if r != r:
+                r = self.value(c, j, x)
+            out.append(r)
+        return out
 
     def __call__(self, x: float, c: int = 0) -> float:
         if math.isnan(x):
@@ -96,7 +114,13 @@ class NearestVertex:
         self._f = f
         self._px, self._py = self.x.ctypes.data, self.y.ctypes.data
 
+        n = len(self.x)
+
+        def first(lo: int, hi: int, qx: float, qy: float) -> int:
+            if not (0 <= lo < hi <= n):
+                raise ValueError(f"window [{lo}, {hi}) outside the {n} vertices")
+            return f(self._px, self._py, lo, hi, qx, qy)
+        self.first = first
+
     def __call__(self, lo: int, hi: int, qx: float, qy: float) -> int:
-        if not (0 <= lo < hi <= len(self.x)):
-            raise ValueError(f"window [{lo}, {hi}) outside the {len(self.x)} vertices")
-        return self._f(self._px, self._py, lo, hi, qx, qy)
+        return self.first(lo, hi, qx, qy)

@@ -32,6 +32,7 @@ def test_table_equals_np_interp_at_and_between_the_knots():
     qs = np.concatenate([xp, (xp[1:] + xp[:-1]) / 2, [xp[0] - 1, xp[-1] + 1, np.nan],
                          np.random.default_rng(4).uniform(xp[0] - 1, xp[-1] + 1, 3000)])
     got = np.array([tab(float(q)) for q in qs])
+    assert np.array_equal(np.array([tab.at(float(q))[0] for q in qs]), got, equal_nan=True)
     want = np.interp(qs, xp, fp)
     assert np.array_equal(got, want, equal_nan=True)
 
