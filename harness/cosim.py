@@ -111,10 +111,13 @@ class CoSimulator:
         self._der_buf = (ctypes.c_double * 3)()
         s = self._slave
         self._c = s.component
-        self._set_real = s.fmi2SetReal
-        self._get_real = s.fmi2GetReal
-        self._do_step = s.fmi2DoStep
-        self._set_der = s.fmi2SetRealInputDerivatives
+        # the per-step calls go straight to fmpy's ctypes functions (the same C calls; the status is checked
+        # here) unless fmpy logs the calls
+        raw = getattr(s, "_functions", {}) if getattr(s, "fmiCallLogger", None) is None else {}
+        self._set_real = raw.get("fmi2SetReal", s.fmi2SetReal)
+        self._get_real = raw.get("fmi2GetReal", s.fmi2GetReal)
+        self._do_step = raw.get("fmi2DoStep", s.fmi2DoStep)
+        self._set_der = raw.get("fmi2SetRealInputDerivatives", s.fmi2SetRealInputDerivatives)
 
     # -- lifecycle
     def close(self) -> None:

@@ -212,9 +212,10 @@ class PngCanvas:
         self.img = Image.new("RGB", (int(round(width * scale)), int(round(height * scale))), "white")
         self.draw = ImageDraw.Draw(self.img)
         self._fonts: dict = {}
+        self._texts: list = []
 
     def _f(self, size: float, bold: bool):
-        key = (round(size * self.k), bold)
+        key = (round(size), bold)
         if key not in self._fonts:
             path = _font_file(bold)
             self._fonts[key] = (self._ImageFont.truetype(path, key[0]) if path else
@@ -232,19 +233,22 @@ class PngCanvas:
             self.draw.line([a * k, b * k, c * k, e * k], fill=color, width=max(1, round(sw * k)))
 
     def text(self, x, y, s, anchor="middle", bold=False, rotate=False, size=None):
-        k = self.k
+        # drawn after the reduction, at the final size (FreeType smooths glyphs itself)
+        self._texts.append((x, y, str(s), anchor, bold, rotate, size))
+
+    def _draw_text(self, img, draw, x, y, s, anchor, bold, rotate, size):
         f = self._f(size or self.font, bold)
         a = {"middle": "m", "end": "r", "start": "l"}[anchor] + "s"  # baseline anchored, like SVG
         if not rotate:
-            self.draw.text((x * k, y * k), str(s), fill="#222", font=f, anchor=a)
+            draw.text((x, y), s, fill="#222222", font=f, anchor=a)
             return
-        box = self.draw.textbbox((0, 0), str(s), font=f, anchor="ls")
+        from PIL import ImageDraw
+        box = draw.textbbox((0, 0), s, font=f, anchor="ls")
         w, h = box[2] - box[0] + 4, box[3] - box[1] + 4
         tile = self._Image.new("RGBA", (w, h), (255, 255, 255, 0))
-        from PIL import ImageDraw
-        ImageDraw.Draw(tile).text((2 - box[0], 2 - box[1]), str(s), fill="#222", font=f, anchor="ls")
+        ImageDraw.Draw(tile).text((2 - box[0], 2 - box[1]), s, fill="#222222", font=f, anchor="ls")
         tile = tile.rotate(90, expand=True)
-        self.img.paste(tile, (int(x * k - tile.width / 2), int(y * k - tile.height / 2)), tile)
+        img.paste(tile, (int(x - tile.width / 2), int(y - tile.height / 2)), tile)
 
     def circle(self, x, y, r, color):
         k = self.k
@@ -261,6 +265,7 @@ class PngCanvas:
             px = np.clip(px, x0 - 2, x0 + w + 2)
             py = np.clip(py, y0 - 2, y0 + h + 2)
         for idx in pieces:
+            idx = _per_column(px, py, idx, 1.0 / k)
             pts = list(zip((px[idx] * k).tolist(), (py[idx] * k).tolist()))
             if dash:
                 on, off = (float(v) * k for v in dash.split()[:2])
@@ -269,15 +274,48 @@ class PngCanvas:
                 pts_list = [pts]
             for p in pts_list:
                 if len(p) >= 2:
-                    self.draw.line(p, fill=color, width=width, joint="curve")
+                    self.draw.line(p, fill=color, width=width, joint="curve" if width > 2 * k else None)
 
     def result(self) -> bytes:
         import io
-        img = self.img.resize((int(round(self.width)), int(round(self.height))), self._Image.BOX)
-        img = img.quantize(colors=64, method=self._Image.Quantize.FASTOCTREE)
+        from PIL import ImageDraw
+        img = self.img.reduce(self.k)
+        draw = ImageDraw.Draw(img)
+        for item in self._texts:
+            self._draw_text(img, draw, *item)
+        img = img.quantize(colors=64, method=self._Image.Quantize.FASTOCTREE, dither=self._Image.Dither.NONE)
         buf = io.BytesIO()
         img.save(buf, format="PNG", compress_level=6)
         return buf.getvalue()
+
+
+def _per_column(px: np.ndarray, py: np.ndarray, idx: np.ndarray, col: float) -> np.ndarray:
+    """For a line whose x increases: per column `col` pixels wide the first, lowest, highest and last
+    point (what a raster can show of it); other lines unchanged."""
+    if len(idx) < 64:
+        return idx
+    x = px[idx]
+    if np.any(np.diff(x) < 0):
+        return idx
+    c = np.floor((x - x[0]) / col).astype(np.int64)
+    starts = np.flatnonzero(np.concatenate([[True], c[1:] != c[:-1]]))
+    if len(starts) * 4 >= len(idx):
+        return idx
+    y = py[idx]
+    ends = np.concatenate([starts[1:], [len(idx)]]) - 1
+    lo = np.minimum.reduceat(y, starts)
+    hi = np.maximum.reduceat(y, starts)
+    # positions of the extremes inside each column
+    seg = np.repeat(np.arange(len(starts)), np.diff(np.concatenate([starts, [len(idx)]])))
+    is_lo = y == lo[seg]
+    is_hi = y == hi[seg]
+    first_lo = np.full(len(starts), -1)
+    first_hi = np.full(len(starts), -1)
+    pos = np.arange(len(idx))
+    first_lo[seg[is_lo][::-1]] = pos[is_lo][::-1]
+    first_hi[seg[is_hi][::-1]] = pos[is_hi][::-1]
+    keep = np.unique(np.concatenate([starts, ends, first_lo, first_hi]))
+    return idx[keep]
 
 
 def _dashes(pts: list[tuple[float, float]], on: float, off: float) -> list[list[tuple[float, float]]]:
@@ -352,7 +390,14 @@ def draw_panel(cv, p: Panel, x0: float, y0: float, w: float, h: float) -> None:
             if len(px) and math.isfinite(px[0]) and math.isfinite(py[0]):
                 cv.circle(float(px[0]), float(py[0]), 4, ln.color)
             continue
-        pieces = [k for k in (simplify(px, py) if cv.thin else _finite_runs(px, py)) if len(k) >= 2]
+        pieces = _finite_runs(px, py)
+        if cv.thin:  # per half-pixel column first (cheap), then Ramer-Douglas-Peucker on what is left
+            thinned = []
+            for run in pieces:
+                r = _per_column(px, py, run, 0.5)
+                thinned += [r[s] for s in simplify(px[r], py[r])]
+            pieces = thinned
+        pieces = [k for k in pieces if len(k) >= 2]
         if pieces:
             cv.polyline(px, py, pieces, ln.color, ln.width, ln.dash, ln.opacity, clip=box)
     if p.legend:
