@@ -14,7 +14,10 @@ measured in the same run.
      current: cases in worker processes (or on the Dask cluster given), the C open-loop replay, the
               fast driver, figures drawn by harness/lineplot.py (PNG).
    Both write metrics.csv and report.html; the two metrics.csv must be byte for byte the same.
-Prints the wall times, their ratio, the report sizes. Targets: driver >= 4x, validate >= 5x.
+3. With --baseline REV (default: the merge base with main): main's own code at that revision
+   (`git archive REV harness` into a temporary folder, the kernels copied from harness/_lib), run with its
+   defaults, as a second baseline (its metrics differ where this branch changed the path error's projection).
+Prints the wall times, their ratios, the report sizes. Targets: driver >= 4x, validate >= 5x.
 """
 from __future__ import annotations
 
@@ -33,6 +36,7 @@ sys.path.insert(0, str(ROOT))
 
 JOB = """
 import sys, time
+sys.path.insert(0, {root!r})
 t0 = time.perf_counter()
 from harness.validation import run_validation, validation_report, write_outputs
 kw = {kw}
@@ -83,8 +87,8 @@ def driver_per_step(case_names, repeat: int) -> tuple[float, float, int]:
     return best[False] / n * 1e6, best[True] / n * 1e6, n
 
 
-def validate(kw: dict, cases, out: Path) -> float:
-    code = JOB.format(kw=repr(kw), cases=repr(cases), out=str(out))
+def validate(kw: dict, cases, out: Path, root: Path = ROOT) -> float:
+    code = JOB.format(kw=repr(kw), cases=repr(cases), out=str(out), root=str(root))
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
@@ -99,7 +103,9 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=None, help="worker processes of the current path (default: one per core)")
     ap.add_argument("--dask", default=None, help="Dask scheduler address for the current path (tcp://host:port)")
     ap.add_argument("--repeat", type=int, default=3, help="driver timing: best of N (default 3)")
-    ap.add_argument("--out", default=None, help="keep the two outputs here (default: a temporary folder)")
+    ap.add_argument("--out", default=None, help="keep the outputs here (default: a temporary folder)")
+    ap.add_argument("--baseline", default="merge-base", help="git revision of main's code to time as well "
+                    "(default: the merge base of HEAD and main; 'none' to skip)")
     args = ap.parse_args()
 
     numpy_us, fast_us, n = driver_per_step(args.cases, args.repeat)
@@ -119,9 +125,27 @@ def main() -> int:
               f"{t_new:.1f} s -> {t_old / t_new:.2f}x")
         print(f"report.html: former {s_old / 1e6:.2f} MB, current {s_new / 1e6:.2f} MB; metrics.csv "
               f"{'identical' if same else 'DIFFERENT'}")
+        if args.baseline != "none":
+            t_main = validate({}, args.cases, base / "main", checkout(args.baseline, base / "main_code"))
+            s_main = (base / "main" / "report.html").stat().st_size
+            print(f"validate with main's code ({args.baseline}, its defaults): {t_main:.1f} s -> current is "
+                  f"{t_main / t_new:.2f}x faster; its report.html {s_main / 1e6:.2f} MB")
         if not same:
             return 1
     return 0
+
+
+def checkout(rev: str, target: Path) -> Path:
+    """main's harness/ at `rev` in `target` (kernels copied from this checkout's harness/_lib)."""
+    import shutil
+    if rev == "merge-base":
+        rev = subprocess.run(["git", "merge-base", "HEAD", "main"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout.strip()
+    target.mkdir(parents=True, exist_ok=True)
+    archive = subprocess.run(["git", "archive", rev, "harness"], cwd=ROOT, capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(target)], input=archive, check=True)
+    shutil.copytree(ROOT / "harness" / "_lib", target / "harness" / "_lib", dirs_exist_ok=True)
+    return target
 
 
 if __name__ == "__main__":

@@ -260,6 +260,63 @@ def summary_lines(slices: Sequence[Slice], claims: Sequence[Claim], sensitivity:
     return lines
 
 
+def summary_records(slices: Sequence[Slice], sensitivity: Sequence[Slice] = ()) -> dict:
+    """The summary as records for the report's tables (written as summary.json beside summary.txt)."""
+    rows = []
+    for s in sorted([s for s in slices if s.spec.direction == 1], key=lambda s: (s.spec.car, s.spec.variant, s.spec.v)):
+        k = understeer_gradient(s)
+        cross = [c for c in stability_crossings(s) if abs(c[0]) > 0]
+        unstable = int(unstable_mask(s).sum())
+        if cross:
+            stab = "; ".join(f"{kind} at a_lat = {a:.2f} m/s^2 ({br.replace('_', ' ')})" for a, br, kind in cross)
+        else:
+            stab = "stable at every point" if unstable == 0 else f"{unstable} unstable points"
+        rows.append({"car": s.spec.car, "model": s.spec.variant, "v": s.spec.v, "max_a_lat": s.max_abs_a_lat,
+                     "fold_a_lat": s.fold_a_lat, "k_us_0_deg_per_g": _deg_per_g(k["k_us_0"]),
+                     "k_us_fit_deg_per_g": _deg_per_g(k["k_us_fit"]), "points": len(s.eta),
+                     "past_fold": s.points_past_fold(), "stability": stab, "stopped": s.stop_reason})
+    sens = [{"car": s.spec.car, "a": s.spec.parameters["a"], "b": s.spec.parameters["b"], "v": s.spec.v,
+             "fold_a_lat": s.fold_a_lat, "counter_steering": int(counter_steering(s).sum()), "stopped": s.stop_reason}
+            for s in sorted(sensitivity, key=lambda s: s.spec.parameters["b"])]
+    return {"slices": rows, "sensitivity": sens}
+
+
+def _summary_tables_html(summary: dict) -> str:
+    from harness.report import _round_value, esc, table_html
+
+    def num(v, unit=""):
+        return "none" if v is None else esc(_round_value(v)) + (f" {unit}" if unit else "")
+    head = ["car", "model", "v [m/s]", "max a_lat [m/s^2]", "fold at a_lat [m/s^2]", "K_us at 0 [deg/g]",
+            "K_us fit, slips < 5 deg [deg/g]", "points (past the fold)", "stability", "continuation stopped"]
+    rows = [[esc(r["car"]), esc(r["model"].replace("_", "-").upper()), num(r["v"]), num(r["max_a_lat"]),
+             num(r["fold_a_lat"]), num(r["k_us_0_deg_per_g"]), num(r["k_us_fit_deg_per_g"]),
+             f"{r['points']} ({r['past_fold']})", esc(r["stability"]), f'<span class="small">{esc(r["stopped"])}</span>']
+            for r in summary.get("slices", [])]
+    html = ("<h3>Slices: the largest lateral acceleration (the fold) and the understeer gradient, right turns</h3>"
+            + table_html(head, rows, left=2))
+    if summary.get("sensitivity"):
+        head = ["car", "a [m]", "b [m]", "v [m/s]", "fold at a_lat [m/s^2]", "counter-steering equilibria",
+                "continuation stopped"]
+        rows = [[esc(r["car"]), num(r["a"]), num(r["b"]), num(r["v"]), num(r["fold_a_lat"]), str(r["counter_steering"]),
+                 f'<span class="small">{esc(r["stopped"])}</span>'] for r in summary["sensitivity"]]
+        html += "<h3>Centre-of-mass sensitivity (Fig. 4)</h3>" + table_html(head, rows, left=1)
+    return html
+
+
+FIGURE_CAPTIONS = {
+    "fig3": "Fig. 3 of the paper for car {car}: side slips, driven-axle force coefficient, steering angle (dash-dot: "
+            "Ackermann) and the largest real part of the eigenvalues against the lateral acceleration, one line per "
+            "speed; o marks the fold (the largest lateral acceleration), x the unstable equilibria",
+    "fig4": "Fig. 4 of the paper for car {car}: the same quantities for several centre-of-mass positions (b, the "
+            "distance from the centre of mass to the rear axle); red diamonds mark counter-steering equilibria",
+}
+
+
+def _caption(stem: str) -> str:
+    kind, _, car = stem.partition("_")
+    return FIGURE_CAPTIONS.get(kind, "{car}").format(car=car or "?")
+
+
 # ---------------------------------------------------------------------------------- figures
 
 def _mu_x_driven(s: Slice) -> np.ndarray:
@@ -272,7 +329,9 @@ def plot_fig3(car_slices: Sequence[Slice], lt2: Sequence[Slice], path: Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 5, figsize=(22, 4.4))
+    fig, grid = plt.subplots(2, 3, figsize=(13, 7.6))  # readable at the report's width (about 1150 px)
+    axes = list(grid.flat)[:5]
+    grid.flat[5].axis("off")
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     car = car_slices[0].spec.car if car_slices else "?"
     for i, s in enumerate(sorted(car_slices, key=lambda s: s.spec.v)):
@@ -302,15 +361,16 @@ def plot_fig3(car_slices: Sequence[Slice], lt2: Sequence[Slice], path: Path) -> 
               f"longitudinal force coefficient mu_x ({car_slices[0].spec.driven_axle if car_slices else ''} axle)",
               "steering angle delta [deg] (dash-dot: Ackermann)", "max Re(eigenvalue) [1/s] (x: unstable)")
     for ax, t in zip(axes, titles):
-        ax.set_title(t, fontsize=9)
+        ax.set_title(t, fontsize=10)
         ax.set_xlabel("a_lat [m/s^2]")
         ax.grid(True, alpha=0.3)
     axes[4].axhline(0.0, color="k", linewidth=0.6)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"Equilibrium manifold, {car} (o: fold, the maximum lateral acceleration)", fontsize=11)
+    handles, labels = axes[0].get_legend_handles_labels()
+    grid.flat[5].legend(handles, labels, loc="center", fontsize=10, frameon=False)
+    fig.suptitle(f"Equilibrium manifold, {car} (o: fold, the maximum lateral acceleration)", fontsize=12)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
 
@@ -322,7 +382,8 @@ def plot_fig4(sens: Sequence[Slice], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 4, figsize=(18, 4.4))
+    fig, grid = plt.subplots(2, 2, figsize=(12, 7.6))  # readable at the report's width
+    axes = list(grid.flat)
     colors = ("tab:blue", "tab:green", "tab:red", "tab:purple", "tab:orange")
     for i, s in enumerate(sorted(sens, key=lambda s: s.spec.parameters["b"])):
         c = colors[i % len(colors)]
@@ -341,18 +402,18 @@ def plot_fig4(sens: Sequence[Slice], path: Path) -> Path:
     titles = ("rear side slip beta_r [deg]", "front side slip beta_f [deg]", "longitudinal force coefficient mu_x",
               "steering angle delta [deg] (red diamonds: counter-steering)")
     for ax, t in zip(axes, titles):
-        ax.set_title(t, fontsize=9)
+        ax.set_title(t, fontsize=10)
         ax.set_xlabel("a_lat [m/s^2]")
         ax.grid(True, alpha=0.3)
     axes[3].axhline(0.0, color="k", linewidth=0.6)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=9)
     if sens:
         s0 = sens[0]
         fig.suptitle(f"Centre-of-mass sensitivity, {s0.spec.car}, v = {s0.spec.v:g} m/s, "
-                     f"a + b = {s0.spec.parameters['a'] + s0.spec.parameters['b']:g} m", fontsize=11)
+                     f"a + b = {s0.spec.parameters['a'] + s0.spec.parameters['b']:g} m", fontsize=12)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
 
@@ -369,10 +430,14 @@ def report_section(out_dir: Path):
         f"<tr><td>{esc(c['paper'])}</td><td>{esc(c['finding'])}</td>"
         f"<td class=\"{'pass' if c['reproduces'] else 'fail'}\">{'yes' if c['reproduces'] else 'no'}</td></tr>"
         for c in claims)
+    summary_json = out_dir / "summary.json"
+    if summary_json.is_file():
+        body = _summary_tables_html(json.loads(summary_json.read_text()))
+    else:  # a study written before summary.json existed
+        body = f"<pre>{esc((out_dir / 'summary.txt').read_text())}</pre>"
     html = (f"<p>Slices of the equilibrium manifold (Section III) traced by predictor-corrector continuation "
-            f"on the FMU; files in <code>{esc(out_dir)}</code>.</p>"
-            f"<pre>{esc((out_dir / 'summary.txt').read_text())}</pre>"
-            f"<h3>The paper's claims, checked</h3><table><tr><th>paper</th><th>this model</th>"
+            f"on the FMU; files in <code>{esc(out_dir)}</code> (summary.txt has every number).</p>" + body
+            + f"<h3>The paper's claims, checked</h3><table><tr><th>paper</th><th>this model</th>"
             f"<th>reproduces</th></tr>{rows}</table>")
-    images = [(p.stem, p.read_bytes()) for p in sorted(out_dir.glob("fig*.png"))]
+    images = [(_caption(p.stem), p.read_bytes()) for p in sorted(out_dir.glob("fig*.png"))]
     return Section("Equilibrium manifold (Section III)", html, images)

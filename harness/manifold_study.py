@@ -157,6 +157,9 @@ def write_manifold_outputs(results: ManifoldResults, out: str | Path, plots: boo
             written.append(out / name)
     (out / "summary.txt").write_text("\n".join(results.summary) + "\n")
     written.append(out / "summary.txt")
+    from harness.manifold_report import summary_records  # the same numbers as records, for the report's tables
+    (out / "summary.json").write_text(json.dumps(summary_records(results.main + results.lt2, results.sensitivity), indent=1))
+    written.append(out / "summary.json")
     (out / "claims.json").write_text(json.dumps(
         [{"key": c.key, "paper": c.paper, "finding": c.finding, "reproduces": c.reproduces} for c in results.claims],
         indent=1))

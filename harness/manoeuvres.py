@@ -431,19 +431,21 @@ def max_speed_profile(path: RoadPath, a_max: float, v_entry: float, a_brake_max:
         ay = v * v * kk
         return math.sqrt(max(a_max * a_max - ay * ay, 0.0))
 
-    v = v_lim.copy()
-    v[0] = min(v_entry, v_lim[0])
-    for i in range(len(s) - 1):  # forward: traction
+    # the passes run on Python floats (the same IEEE arithmetic as numpy's scalars, without their overhead)
+    v = v_lim.tolist()
+    k, ds = k.tolist(), ds.tolist()
+    v[0] = min(v_entry, v[0])
+    for i in range(len(v) - 1):  # forward: traction
         a = long_avail(v[i], k[i])
         if drive_limit is not None:
             a = min(a, drive_limit(v[i]))
-        v[i + 1] = min(v_lim[i + 1], math.sqrt(v[i] ** 2 + 2.0 * a * ds[i]))
+        v[i + 1] = min(v[i + 1], math.sqrt(v[i] ** 2 + 2.0 * a * ds[i]))
     if v_exit is not None:
         v[-1] = min(v[-1], v_exit)
-    for i in range(len(s) - 2, -1, -1):  # backward: braking
+    for i in range(len(v) - 2, -1, -1):  # backward: braking
         a = min(long_avail(v[i + 1], k[i + 1]), a_brake_max)
         v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * a * ds[i]))
-    return SpeedProfile(s.copy(), v, f"max speed, combined a_max = {a_max:.3g} m/s^2, entry {v_entry:.4g} m/s")
+    return SpeedProfile(s.copy(), np.array(v), f"max speed, combined a_max = {a_max:.3g} m/s^2, entry {v_entry:.4g} m/s")
 
 
 # ------------------------------------------------------------------------------------ manoeuvres

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from harness.crosscheck import COMPARED_SIGNALS, Bound, Case
 
@@ -134,7 +133,11 @@ def lateral_offset_from_path(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy:
     if len(p) < 2:
         raise ValueError("the reference path has fewer than two distinct points")
     q = np.column_stack([qx, qy])
-    j = _nearest_following(p, q, window) if follow else cKDTree(p).query(q)[1]
+    if follow:
+        j = _nearest_following(p, q, window)
+    else:
+        from scipy.spatial import cKDTree  # imported here: scipy costs about a second to import
+        j = cKDTree(p).query(q)[1]
     best = np.full(len(q), np.inf)
     signed = np.zeros(len(q))
     for seg in (j - 1, j):
@@ -178,6 +181,7 @@ def _nearest_following(p: np.ndarray, q: np.ndarray, window: float) -> np.ndarra
     d_end = (p[-1] - p[-2]) / np.hypot(*(p[-1] - p[-2]))
     past = (out == len(p) - 1) & ((q - p[-1]) @ d_end > 1.0) & np.all(np.isfinite(q), axis=1)
     if np.any(past):
+        from scipy.spatial import cKDTree
         out[past] = cKDTree(p).query(q[past])[1]
     return out
 
