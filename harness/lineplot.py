@@ -278,6 +278,7 @@ class PngCanvas:
 
     def result(self) -> bytes:
         import io
+
         from PIL import ImageDraw
         img = self.img.reduce(self.k)
         draw = ImageDraw.Draw(img)

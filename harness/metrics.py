@@ -125,8 +125,9 @@ def lateral_offset_from_path(px: np.ndarray, py: np.ndarray, qx: np.ndarray, qy:
     each point is searched only within +-window metres of path length around the previous point's
     (a projection that follows the station), so on a path that passes the same place several times
     (laps of a circle) a point is never matched to another lap; points more than 1 m beyond the
-    polyline's end (a car ahead of the reference's last sample) take the nearest vertex overall. follow=False: the nearest vertex of
-    the whole polyline (a KD-tree), for any set of points; on repeated paths it jumps between laps."""
+    polyline's end (a car ahead of the reference's last sample) take the nearest vertex overall.
+    follow=False: the nearest vertex of the whole polyline (a KD-tree), for any set of points; on
+    repeated paths it jumps between laps."""
     p = np.column_stack([px, py])
     keep = np.concatenate([[True], np.hypot(np.diff(px), np.diff(py)) > 1e-9])  # drop repeated vertices
     p = p[keep]

@@ -5,8 +5,8 @@ Any module can contribute a section: build a `Report` and call
     report.add_section("Equilibrium manifold", html="<p>...</p>", images=[fig, ("caption", png_bytes)])
 
 images are matplotlib figures (rendered and closed here), PNG bytes, SVG markup (a str starting with
-"<svg", inlined as is), or (caption, image) pairs. `Report.write(path)` writes the file atomically (temporary file + os.replace), so an existing
-report is replaced whole or not at all.
+"<svg", inlined as is), or (caption, image) pairs. `Report.write(path)` writes the file atomically
+(temporary file + os.replace), so an existing report is replaced whole or not at all.
 
 The validation sections (plots per case and mode, the metrics table, the identity of what was
 tested) are built by `validation_sections`.
@@ -431,7 +431,8 @@ def tested_against_html(cases, comparisons: Sequence[Comparison], identity: Mapp
     for case in cases:
         presets.setdefault(str(parameters_by_case.get(case.name, {}).get("car", "?")), []).append(case.name)
     sha = str(identity.get("FMU sha256", ""))
-    rows = [["FMU under test", f"<code>{esc(identity.get('model name', ''))}</code>, GUID <code>{esc(identity.get('FMU GUID', ''))}</code>, "
+    rows = [["FMU under test", f"<code>{esc(identity.get('model name', ''))}</code>, "
+             f"GUID <code>{esc(identity.get('FMU GUID', ''))}</code>, "
              f"sha256 <code>{esc(sha[:16])}...</code> (full identity at the end)"]]
     for text, names in refs.items():
         rows.append(["reference", f"{esc(text)} <span class=\"small\">({esc(_which(names, cases))})</span>"])

@@ -14,7 +14,7 @@ def test_projection_equals_the_numpy_projection(name):
     path = manoeuvres.get_manoeuvre(name).path
     rng = np.random.default_rng(7)
     L = path.length
-    for k in range(1500):
+    for _ in range(1500):
         # near the start and the end (windows that wrap or are clipped) and anywhere, also beyond the ends
         s = float(rng.choice([rng.uniform(-30, 30), rng.uniform(L - 30, L + 30), rng.uniform(0, L)]))
         x, y = (float(v) for v in path.position_at(s % L if path.closed else s))

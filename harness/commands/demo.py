@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     result = None
     if list_cases(args.reference_dir) or args.cases:
         result = run_validation(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir,
-                                progress=not args.no_progress)
+                                progress=not args.no_progress, echo=print)
         report = validation_report(result, title="LT-CAR FMU: validation report")
         print_summary(result)
     else:

@@ -18,6 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_case_arguments(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output folder for metrics.csv and report.html")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes running cases side by side (default: one per core; 1: one after the other)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the cases on this Dask scheduler instead (e.g. tcp://host:8786)")
     p.add_argument("--explore", nargs="+", default=None, metavar="DIR",
                    help="also report these `explore chicane|track --out DIR` results (optional section)")
     p.set_defaults(func=run)
@@ -30,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         if not (Path(d) / "summary.json").is_file():
             raise FileNotFoundError(f"{d}: no summary.json (write it with `python -m harness explore ... --out {d}`)")
     result = run_validation(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, workers=args.workers, dask=args.dask, echo=print)
     report = validation_report(result)
     report.extend([report_section(d) for d in args.explore or []])
     csv_path, html_path = write_outputs(result, args.out, report)
