@@ -87,11 +87,20 @@ def driver_per_step(case_names, repeat: int) -> tuple[float, float, int]:
     return best[False] / n * 1e6, best[True] / n * 1e6, n
 
 
+CPU: dict[str, float] = {}
+
+
 def validate(kw: dict, cases, out: Path, root: Path = ROOT) -> float:
+    """Wall time of one validate job in a fresh interpreter; its CPU time (user + system, with its worker
+    processes) goes to CPU[out.name]."""
+    import resource
     code = JOB.format(kw=repr(kw), cases=repr(cases), out=str(out), root=str(root))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU[out.name] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     if res.returncode != 0:
         raise SystemExit(f"FAIL: validate {kw} exited {res.returncode}:\n{res.stderr[-3000:]}")
     return wall
@@ -108,6 +117,8 @@ def main() -> int:
                     "(default: the merge base of HEAD and main; 'none' to skip)")
     args = ap.parse_args()
 
+    import os
+    print(f"machine: {os.cpu_count()} cores, load average {', '.join(f'{x:.1f}' for x in os.getloadavg())}")
     numpy_us, fast_us, n = driver_per_step(args.cases, args.repeat)
     print(f"driver per step ({n} reference samples, best of {args.repeat}): numpy {numpy_us:.1f} us, "
           f"fast {fast_us:.1f} us -> {numpy_us / fast_us:.2f}x (outputs identical)")
@@ -122,14 +133,18 @@ def main() -> int:
         s_old = (base / "former" / "report.html").stat().st_size
         s_new = (base / "current" / "report.html").stat().st_size
         print(f"validate (all modes, report included, fresh interpreter): former {t_old:.1f} s, current "
-              f"{t_new:.1f} s -> {t_old / t_new:.2f}x")
+              f"{t_new:.1f} s -> {t_old / t_new:.2f}x wall; CPU time former {CPU['former']:.1f} s, current "
+              f"{CPU['current']:.1f} s -> {CPU['former'] / CPU['current']:.2f}x")
         print(f"report.html: former {s_old / 1e6:.2f} MB, current {s_new / 1e6:.2f} MB; metrics.csv "
               f"{'identical' if same else 'DIFFERENT'}")
         if args.baseline != "none":
             t_main = validate({}, args.cases, base / "main", checkout(args.baseline, base / "main_code"))
             s_main = (base / "main" / "report.html").stat().st_size
-            print(f"validate with main's code ({args.baseline}, its defaults): {t_main:.1f} s -> current is "
-                  f"{t_main / t_new:.2f}x faster; its report.html {s_main / 1e6:.2f} MB")
+            print(f"validate with main's code ({args.baseline}, its defaults): {t_main:.1f} s wall, CPU "
+                  f"{CPU['main']:.1f} s -> current is {t_main / t_new:.2f}x faster (wall), "
+                  f"{CPU['main'] / CPU['current']:.2f}x (CPU); its report.html {s_main / 1e6:.2f} MB")
+        print(f"load average after: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (the wall-time ratios depend "
+              "on how many cores are free for the worker processes)")
         if not same:
             return 1
     return 0

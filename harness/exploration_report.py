@@ -12,6 +12,18 @@ def _fmt(v, digits=3):
     return "-" if v is None else (f"{v:.{digits}g}" if isinstance(v, float) else str(v))
 
 
+def _weights_text(w: dict) -> str:
+    """The cost weights in words: each state's and input's weight (from the study's summary.json)."""
+    def pairs(names, values):
+        return ", ".join(f"{n} {float(v):g}" for n, v in zip(names, values))
+    try:
+        return (f"cost weights on the state errors (Q, also the final cost): {pairs(w['states'], w['Q_diag'])}; "
+                f"on the inputs (R): {pairs(w['inputs'], w['R_diag'])}; the regulator of the projection "
+                f"(Q_r, R_r): {pairs(w['states'], w['regulator_Q_diag'])}; {pairs(w['inputs'], w['regulator_R_diag'])}")
+    except (KeyError, TypeError):
+        return "cost weights: " + json.dumps(w)
+
+
 def report_section(out_dir: str | Path):
     """A validation-report section (harness.report.Section) from an `explore` output folder: the
     iteration counts and error figures of summary.json and the Fig. 6 / Fig. 7 plot."""
@@ -31,9 +43,11 @@ def report_section(out_dir: str | Path):
                                  "max path error [m]", "max v_x error [m/s]", "max v_y error [m/s]",
                                  "RMS front load error [N]", "front load corr."], rows))
         parts.append(f'<p class="small">Errors against each step\'s reference (the last row: the 100 % one; the paper '
-                     f'reports &lt; 0.2 m, 0.36 m/s, 0.22 m/s against Adams). Inputs {esc(", ".join(s["inputs"]))}, '
-                     f'weights {esc(json.dumps(s["weights"]))}.</p>')
+                     f'reports &lt; 0.2 m, 0.36 m/s, 0.22 m/s against Adams). Inputs {esc(", ".join(s["inputs"]))}; '
+                     f'{esc(_weights_text(s["weights"]))}.</p>')
         png = out_dir / "fig6_chicane.png"
+        caption = ("Fig. 6 of the paper, the chicane: the LT-CAR trajectory PRONTO finds for the full-speed reference "
+                   "(path, path error, speeds, inputs and axle loads; grey: the earlier steps of the continuation in speed)")
     else:              # track
         title = f"Trajectory exploration: circuit at constant speed, PRONTO (Algorithm 5), car {s['car']}"
         for variant in ("lt_car", "bicycle"):
@@ -47,10 +61,13 @@ def report_section(out_dir: str | Path):
                                  "max path error [m]", "min speed [m/s]", "at station [m]", "max |side slip| [deg]"],
                                 rows, left=2))
         parts.append(f'<p class="small">{esc(s["track"])}; lap from station {s["start_station_m"]:g} m, dt '
-                     f'{s["dt"]:g} s; desired: LT2-CAR quasi-static curves; desired max a_lat '
-                     f'{esc(json.dumps(s["desired_max_a_lat_m_s2"]))} m/s^2.</p>')
+                     f'{s["dt"]:g} s; desired: LT2-CAR quasi-static curves, their largest lateral accelerations '
+                     + esc(", ".join(f"{k} {float(v):.2f} m/s^2" for k, v in s["desired_max_a_lat_m_s2"].items()))
+                     + (f'; {esc(_weights_text(s["weights"]))}' if "weights" in s else "") + '.</p>')
         png = out_dir / "fig7_track.png"
-    images = [(png.name, png.read_bytes())] if png.is_file() else []
+        caption = ("Fig. 7 of the paper, the circuit at constant speed: the desired curves (LT2-CAR quasi-static), the "
+                   "LT-CAR and bicycle-model trajectories PRONTO finds, and their errors along the lap")
+    images = [(caption, png.read_bytes())] if png.is_file() else []
     return Section(title=title, html="".join(parts), images=images)
 
 
@@ -97,7 +114,7 @@ def plot_chicane(path: Path, model, steps) -> None:
         a.set_xlabel("t [s]")
     fig.suptitle(f"Chicane, {c.name}: LT-CAR optimum (PRONTO) vs reference (grey: earlier continuation steps)")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
@@ -170,5 +187,5 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
         a.legend(fontsize=7)
     fig.suptitle(f"Circuit at {c.extra['v'][0]:g} m/s: desired (LT2-CAR quasi-static), LT-CAR and bicycle optima")
     fig.tight_layout()
-    fig.savefig(path_png, dpi=110)
+    fig.savefig(path_png, dpi=90)
     plt.close(fig)

@@ -49,7 +49,7 @@ td.l,th.l{text-align:left}
 .pass{background:#d9f2d9} .fail{background:#f8d0d0;font-weight:bold} .na{color:#888}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #ddd} figcaption{font-size:.85em;color:#555}
 figure svg{display:block;height:auto}
-.verdict td{text-align:left} .limits{background:#fafafa;border-left:4px solid #bbb;padding:.4em .8em}
+.verdict td{text-align:left} .at{white-space:nowrap} .limits{background:#fafafa;border-left:4px solid #bbb;padding:.4em .8em}
 pre{background:#f7f7f7;padding:.6em;overflow-x:auto;font-size:.8em;white-space:pre-wrap}
 nav ul{columns:2} .small{font-size:.85em;color:#555} code{background:#f3f3f3;padding:0 .2em}
 """
@@ -290,12 +290,12 @@ def case_figures_drawn(case, traces: Mapping[str, object], comparisons: Mapping[
             pn.legend = True
             for sign in (1, -1):
                 pn.add(c.station[[0, -1]], [sign * m.bound.max] * 2, color="#c00", width=1, dash="5 4",
-                       label=f"bound +-{m.bound.max:g} m" if sign > 0 else "")
+                       label=f"bound ±{m.bound.max:g} m" if sign > 0 else "")
         offsets.append(pn)
     out.append((f"{case.name}: the paths of the reference car and of the FMU seen from above (left), and how far the "
                 "FMU runs beside the reference car's path, against the station along it (dashed: the judged maximum)",
                 figure_svg([above] + offsets, ncols=1 + len(offsets), col_widths=[1] + [1.45] * len(offsets),
-                           panel_height=330)))
+                           panel_height=300)))
 
     panels = []
     for name, label, scale in (("v_x", "v_x [m/s]", 1.0), ("v_y", "v_y [m/s]", 1.0),
@@ -308,7 +308,7 @@ def case_figures_drawn(case, traces: Mapping[str, object], comparisons: Mapping[
                    width=1.2)
         panels.append(pn)
     out.append((f"{case.name}: speeds of the rear contact point in the body frame, yaw rate, heading and axle loads "
-                "against time", figure_svg(panels, ncols=2, panel_height=215)))
+                "against time", figure_svg(panels, ncols=2, panel_height=190)))
 
     if comparisons:
         panels = []
@@ -321,7 +321,7 @@ def case_figures_drawn(case, traces: Mapping[str, object], comparisons: Mapping[
                     pn.add(c.station, c.errors[name] * scale, label=words.get(mode, mode), color=PALETTE.get(mode, "#333"))
             panels.append(pn)
         out.append((f"{case.name}: errors (FMU minus reference) at the reference's samples, against its station",
-                    figure_svg(panels, ncols=2, panel_height=215)))
+                    figure_svg(panels, ncols=2, panel_height=190)))
     return out
 
 
@@ -547,7 +547,7 @@ def metrics_table_html(comparisons: Sequence[Comparison], case=None) -> str:
             else:
                 value = f"{_num(m.rms_error, 3)} / {_num(m.max_error, 3)}"
                 if m.max_time is not None and sig != "time_not_simulated":
-                    value += f'<br><span class="small">{m.max_time:.2f} s, {m.max_station:.0f} m</span>'
+                    value += f'<br><span class="small at">{m.max_time:.2f} s, {m.max_station:.0f} m</span>'
             if m.passed is None:
                 verdict = f'<span class="small">informational: {esc(informational_reason(c, m, case))}</span>'
             else:
