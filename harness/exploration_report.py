@@ -27,7 +27,7 @@ def _weights_text(w: dict) -> str:
 def report_section(out_dir: str | Path):
     """A validation-report section (harness.report.Section) from an `explore` output folder: the
     iteration counts and error figures of summary.json and the Fig. 6 / Fig. 7 plot."""
-    from harness.report import Section, esc, table_html
+    from harness.report import Section, compact_png, esc, table_html
     out_dir = Path(out_dir)
     s = json.loads((out_dir / "summary.json").read_text())
     rows, parts = [], []
@@ -67,7 +67,7 @@ def report_section(out_dir: str | Path):
         png = out_dir / "fig7_track.png"
         caption = ("Fig. 7 of the paper, the circuit at constant speed: the desired curves (LT2-CAR quasi-static), the "
                    "LT-CAR and bicycle-model trajectories PRONTO finds, and their errors along the lap")
-    images = [(caption, png.read_bytes())] if png.is_file() else []
+    images = [(caption, compact_png(png.read_bytes()))] if png.is_file() else []
     return Section(title=title, html="".join(parts), images=images)
 
 

@@ -290,7 +290,8 @@ def _summary_tables_html(summary: dict) -> str:
             "K_us fit, slips < 5 deg [deg/g]", "points (past the fold)", "stability", "continuation stopped"]
     rows = [[esc(r["car"]), esc(r["model"].replace("_", "-").upper()), num(r["v"]), num(r["max_a_lat"]),
              num(r["fold_a_lat"]), num(r["k_us_0_deg_per_g"]), num(r["k_us_fit_deg_per_g"]),
-             f"{r['points']} ({r['past_fold']})", esc(r["stability"]), f'<span class="small">{esc(r["stopped"])}</span>']
+             f"{r['points']} ({r['past_fold']})", f'<div class="l">{esc(r["stability"])}</div>',
+             f'<div class="l small">{esc(r["stopped"])}</div>']
             for r in summary.get("slices", [])]
     html = ("<h3>Slices: the largest lateral acceleration (the fold) and the understeer gradient, right turns</h3>"
             + table_html(head, rows, left=2))
@@ -298,7 +299,7 @@ def _summary_tables_html(summary: dict) -> str:
         head = ["car", "a [m]", "b [m]", "v [m/s]", "fold at a_lat [m/s^2]", "counter-steering equilibria",
                 "continuation stopped"]
         rows = [[esc(r["car"]), num(r["a"]), num(r["b"]), num(r["v"]), num(r["fold_a_lat"]), str(r["counter_steering"]),
-                 f'<span class="small">{esc(r["stopped"])}</span>'] for r in summary["sensitivity"]]
+                 f'<div class="l small">{esc(r["stopped"])}</div>'] for r in summary["sensitivity"]]
         html += "<h3>Centre-of-mass sensitivity (Fig. 4)</h3>" + table_html(head, rows, left=1)
     return html
 
@@ -423,11 +424,11 @@ def report_section(out_dir: Path):
     (harness.manifold_study.write_manifold_outputs): summary, the paper's claims checked, the figures."""
     import json
 
-    from harness.report import Section, esc
+    from harness.report import Section, compact_png, esc
     out_dir = Path(out_dir)
     claims = json.loads((out_dir / "claims.json").read_text())
     rows = "".join(
-        f"<tr><td>{esc(c['paper'])}</td><td>{esc(c['finding'])}</td>"
+        f"<tr><td class=\"l\">{esc(c['paper'])}</td><td class=\"l\">{esc(c['finding'])}</td>"
         f"<td class=\"{'pass' if c['reproduces'] else 'fail'}\">{'yes' if c['reproduces'] else 'no'}</td></tr>"
         for c in claims)
     summary_json = out_dir / "summary.json"
@@ -437,7 +438,7 @@ def report_section(out_dir: Path):
         body = f"<pre>{esc((out_dir / 'summary.txt').read_text())}</pre>"
     html = (f"<p>Slices of the equilibrium manifold (Section III) traced by predictor-corrector continuation "
             f"on the FMU; files in <code>{esc(out_dir)}</code> (summary.txt has every number).</p>" + body
-            + f"<h3>The paper's claims, checked</h3><table><tr><th>paper</th><th>this model</th>"
+            + f"<h3>The paper's claims, checked</h3><table><tr><th class=\"l\">paper</th><th class=\"l\">this model</th>"
             f"<th>reproduces</th></tr>{rows}</table>")
-    images = [(_caption(p.stem), p.read_bytes()) for p in sorted(out_dir.glob("fig*.png"))]
+    images = [(_caption(p.stem), compact_png(p.read_bytes())) for p in sorted(out_dir.glob("fig*.png"))]
     return Section("Equilibrium manifold (Section III)", html, images)

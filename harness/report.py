@@ -45,7 +45,7 @@ h1{font-size:1.6em;margin-bottom:.2em} h2{border-bottom:2px solid #ccc;padding-b
 h3{margin-top:1.5em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}
 th,td{border:1px solid #ccc;padding:.25em .6em;text-align:right} th{background:#f0f0f0}
-td.l,th.l{text-align:left}
+td.l,th.l,div.l{text-align:left}
 .pass{background:#d9f2d9} .fail{background:#f8d0d0;font-weight:bold} .na{color:#888}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #ddd} figcaption{font-size:.85em;color:#555}
 figure svg{display:block;height:auto}
@@ -64,6 +64,23 @@ def figure_png(fig, dpi: int = 90) -> bytes:
     fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
     pyplot().close(fig)
     return buf.getvalue()
+
+
+def compact_png(png: bytes, colors: int = 128) -> bytes:
+    """The PNG with a palette of `colors` (plots have few colours; no dithering), if that is smaller."""
+    from PIL import Image
+    try:
+        img = Image.open(io.BytesIO(png))
+        img.load()
+    except Exception:  # not a PNG Pillow reads: leave it as it is
+        return png
+    if img.mode == "P":
+        return png
+    pal = img.convert("RGB").quantize(colors=colors, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    buf = io.BytesIO()
+    pal.save(buf, format="PNG", optimize=True)
+    out = buf.getvalue()
+    return out if len(out) < len(png) else png
 
 
 def img_tag(png: bytes, alt: str = "") -> str:
@@ -371,7 +388,9 @@ def parameters_html(parameters_by_case: Mapping[str, Mapping[str, object]],
         else:
             sets.append(([case], params))
     keys = sorted({k for _, p in sets for k in p})
-    header = ["parameter", "unit"] + [", ".join(n) for n, _ in sets]
+    n_cases = len(parameters_by_case)
+    header = ["parameter", "unit"] + [(f"value (all {n_cases} cases)" if len(n) == n_cases and n_cases > 1
+                                       else ", ".join(n)) for n, _ in sets]
 
     def cell(p, k):
         if k not in p:
