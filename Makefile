@@ -63,7 +63,7 @@ $(KERNEL_DIR)/fmi_replay.so: harness/fmi/replay.c
 
 $(KERNEL_DIR)/path_kernel.so: harness/path_kernel.c
 	@mkdir -p $(dir $@)
-	$(KERNEL_CC) $< -o $@
+	$(KERNEL_CC) $< -o $@ -lm
 
 kernels: $(KERNELS)
 

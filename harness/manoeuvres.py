@@ -228,24 +228,7 @@ class RoadPath:
             if not self.closed:
                 lo, hi = max(lo, 0), min(hi, n - 1)
             i = lo + self._nearest.first(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
-        best = None
-        for j in (i - 1, i):  # refine on the neighbouring chords
-            if self.closed:
-                j0, j1 = j % (n - 1), (j % (n - 1)) + 1
-            else:
-                if j < 0 or j + 1 > n - 1:
-                    continue
-                j0, j1 = j, j + 1
-            ax, ay = xl[j0], yl[j0]
-            ex, ey = xl[j1] - ax, yl[j1] - ay
-            L2 = ex * ex + ey * ey
-            t = ((x - ax) * ex + (y - ay) * ey) / L2 if L2 > 0 else 0.0
-            t_c = min(max(t, 0.0), 1.0)
-            px, py = ax + t_c * ex, ay + t_c * ey
-            d = (x - px) ** 2 + (y - py) ** 2
-            if best is None or d < best[0]:
-                best = (d, j0, t_c, t)
-        _, j0, t_c, t_raw = best
+        j0, t_c, t_raw = self._nearest.refine(self.closed, i, x, y)  # on the chords beside i, in C
         j1 = j0 + 1
         s = sl[j0] + t_c * (sl[j1] - sl[j0])
         if not self.closed and ((j0 == 0 and t_raw < 0) or (j1 == n - 1 and t_raw > 1)):

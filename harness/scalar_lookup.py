@@ -115,6 +115,19 @@ class NearestVertex:
         self._px, self._py = self.x.ctypes.data, self.y.ctypes.data
 
         n = len(self.x)
+        r = load_kernel("path_kernel").path_refine
+        r.restype = ctypes.c_int
+        r.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_int, ctypes.c_long, ctypes.c_double,
+                      ctypes.c_double, ctypes.c_void_p]
+        out = (ctypes.c_double * 3)()
+        out_p = ctypes.addressof(out)
+
+        def refine(closed: bool, i: int, qx: float, qy: float) -> tuple[int, float, float]:
+            """RoadPath.project's refinement on the chords beside vertex i: (j0, t clipped, t raw)."""
+            if r(self._px, self._py, n, int(closed), i, qx, qy, out_p) != 0:
+                raise ValueError("a path needs at least two vertices")
+            return int(out[0]), out[1], out[2]
+        self.refine = refine
 
         def first(lo: int, hi: int, qx: float, qy: float) -> int:
             if not (0 <= lo < hi <= n):
