@@ -410,24 +410,25 @@ def max_speed_profile(path: RoadPath, a_max: float, v_entry: float, a_brake_max:
     v_lim = np.minimum(v_lim, v_max)
     ds = np.diff(s)
 
-    def long_avail(v, kk):
-        ay = v * v * kk
-        return math.sqrt(max(a_max * a_max - ay * ay, 0.0))
-
     # the passes run on Python floats (the same IEEE arithmetic as numpy's scalars, without their overhead)
     v = v_lim.tolist()
     k, ds = k.tolist(), ds.tolist()
     v[0] = min(v_entry, v[0])
-    for i in range(len(v) - 1):  # forward: traction
-        a = long_avail(v[i], k[i])
+    a2, sqrt = a_max * a_max, math.sqrt
+    for i in range(len(v) - 1):  # forward: traction (long_avail inlined)
+        vi = v[i]
+        ay = vi * vi * k[i]
+        a = sqrt(max(a2 - ay * ay, 0.0))
         if drive_limit is not None:
-            a = min(a, drive_limit(v[i]))
-        v[i + 1] = min(v[i + 1], math.sqrt(v[i] ** 2 + 2.0 * a * ds[i]))
+            a = min(a, drive_limit(vi))
+        v[i + 1] = min(v[i + 1], sqrt(vi ** 2 + 2.0 * a * ds[i]))
     if v_exit is not None:
         v[-1] = min(v[-1], v_exit)
     for i in range(len(v) - 2, -1, -1):  # backward: braking
-        a = min(long_avail(v[i + 1], k[i + 1]), a_brake_max)
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * a * ds[i]))
+        vn = v[i + 1]
+        ay = vn * vn * k[i + 1]
+        a = min(sqrt(max(a2 - ay * ay, 0.0)), a_brake_max)
+        v[i] = min(v[i], sqrt(vn ** 2 + 2.0 * a * ds[i]))
     return SpeedProfile(s.copy(), np.array(v), f"max speed, combined a_max = {a_max:.3g} m/s^2, entry {v_entry:.4g} m/s")
 
 

@@ -91,10 +91,24 @@ class Table1D:
         return out
 
     def __call__(self, x: float, c: int = 0) -> float:
-        if math.isnan(x):
+        """Column c at x (`bracket` and `value` inlined: this is the driver's per-step call)."""
+        if x != x:
             return x
-        j, x = self.bracket(x)
-        return self.value(c, j, x)
+        xp = self.xp
+        fp = self.cols[c]
+        if x > xp[-1]:
+            return fp[-1]
+        if x < xp[0]:
+            return fp[0]
+        j = bisect_right(xp, x) - 1
+        if j >= self.n - 1:
+            return fp[-1]
+        xj = xp[j]
+        if xj == x:
+            return fp[j]
+        f0 = fp[j]
+        r = (fp[j + 1] - f0) / (xp[j + 1] - xj) * (x - xj) + f0
+        return r if r == r else self.value(c, j, x)
 
 
 class NearestVertex:
