@@ -11,7 +11,7 @@ measured in the same run.
 2. `validate` end to end, each path in a fresh interpreter (imports count):
      former:  one case after the other, the fmpy Python loop for open loop
               (CoSimulator.open_loop(use_c=False)), the numpy driver, matplotlib PNG figures;
-     current: cases in worker processes (one per idle core, or on the Dask cluster given), the C open-loop
+     current: cases in worker processes (one per core, or on the Dask cluster given), the C open-loop
               replay, the fast driver, figures drawn by harness/lineplot.py (PNG).
    Both write metrics.csv and report.html; the two metrics.csv must be byte for byte the same.
 3. With --baseline REV (default: the merge base with main): main's own code at that revision
@@ -110,7 +110,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", dest="cases", nargs="+", default=None, help="cases (default: all)")
     ap.add_argument("--workers", type=int, default=None,
-                    help="worker processes of the current path (default: harness.validation.default_workers, one per idle core)")
+                    help="worker processes of the current path (default: harness.validation.default_workers, one per core)")
     ap.add_argument("--dask", default=None, help="Dask scheduler address for the current path (tcp://host:port)")
     ap.add_argument("--repeat", type=int, default=3, help="driver timing: best of N (default 3)")
     ap.add_argument("--out", default=None, help="keep the outputs here (default: a temporary folder)")

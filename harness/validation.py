@@ -218,15 +218,9 @@ def _parameter_names(fmu: LoadedFmu) -> list[str]:
 
 
 def default_workers(n_cases: int) -> int:
-    """Worker processes for n cases: one per idle core (the cores minus the 1-minute load average, at
-    least one), at most one per case. On a busy machine extra processes only add their start-up and
-    the transfer of the results: one process then runs every case (measured: benchmarks/bench_validation.py)."""
-    cores = os.cpu_count() or 1
-    try:
-        idle = cores - os.getloadavg()[0]
-    except OSError:  # no load average on this platform
-        idle = cores
-    return max(1, min(n_cases, cores, int(idle + 0.5)))
+    """Worker processes for n cases: one per core, at most one per case. (On a machine whose cores are
+    all busy with other work the extra processes only add their start-up: `workers=1` is then as fast.)"""
+    return max(1, min(n_cases, os.cpu_count() or 1))
 
 
 def run_validation(fmu_path: str | Path | None = None, case_names: Sequence[str] | None = None,
@@ -236,8 +230,8 @@ def run_validation(fmu_path: str | Path | None = None, case_names: Sequence[str]
                    figures: str | None = "png", echo: Callable[[str], None] | None = None) -> ValidationRun:
     """Co-simulates the FMU on the cases (default: all under the reference folder) in each mode.
 
-    workers: processes running cases side by side (default `default_workers`: one per idle core, at most
-    one per case; 1: all in this process); dask: the address of a Dask scheduler (tcp://host:port) to run the cases on
+    workers: processes running cases side by side (default `default_workers`: one per core, at most one
+    per case; 1: all in this process); dask: the address of a Dask scheduler (tcp://host:port) to run the cases on
     instead. The results are the same whichever runs them. figures: the per-case report figures are
     made with the runs (harness.report.FIGURE_KINDS: "png", "svg", "matplotlib" the former figures; None:
     later, by validation_report). echo: called with

@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, help="output folder for metrics.csv and report.html")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="worker processes running cases side by side (default: one per idle core; 1: one after the other)")
+                   help="worker processes running cases side by side (default: one per core; 1: one after the other, "
+                        "as fast when the cores are busy with other work)")
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run the cases on this Dask scheduler instead (e.g. tcp://host:8786)")
     p.add_argument("--explore", nargs="+", default=None, metavar="DIR",
