@@ -169,14 +169,7 @@ def _nearest_following(p: np.ndarray, q: np.ndarray, window: float) -> np.ndarra
     search = NearestVertex(p[:, 0], p[:, 1])
     lo_of = np.searchsorted(arc, arc - window, side="left")    # window bounds per vertex, computed once
     hi_of = np.searchsorted(arc, arc + window, side="right")
-    lo_l, hi_l = lo_of.tolist(), hi_of.tolist()
-    out = np.empty(len(q), dtype=np.intp)
-    j = 0
-    for k, (x, y) in enumerate(q.tolist()):
-        if math.isfinite(x) and math.isfinite(y):
-            lo = lo_l[j]
-            j = lo + search(lo, hi_l[j], x, y)
-        out[k] = j
+    out = search.follow(lo_of, hi_of, q[:, 0], q[:, 1]).astype(np.intp)  # the sample-by-sample loop, in C
     # more than a metre past the end of p there is no station left to follow: such points take the nearest
     # vertex of the whole polyline (on a repeated path an earlier lap, else the end and its tangent's extension)
     d_end = (p[-1] - p[-2]) / np.hypot(*(p[-1] - p[-2]))

@@ -73,3 +73,27 @@ int path_refine(const double *x, const double *y, long n, int closed, long i, do
     }
     return found ? 0 : -1;
 }
+
+/* The station-following nearest vertex of metrics._nearest_following: for each point k, the first nearest
+ * vertex among [lo_of[j], hi_of[j]) of the previous point's vertex j (j = 0 before the first point); a
+ * non-finite point keeps j. Writes out[0..m-1]; returns 0, -1 on bad arguments. */
+__attribute__((visibility("default")))
+int path_follow(const double *x, const double *y, const long *lo_of, const long *hi_of, long n,
+                const double *qx, const double *qy, long m, long *out)
+{
+    if (x == NULL || y == NULL || lo_of == NULL || hi_of == NULL || qx == NULL || qy == NULL || out == NULL || n < 1) {
+        return -1;
+    }
+    long j = 0;
+    for (long k = 0; k < m; ++k) {
+        if (isfinite(qx[k]) && isfinite(qy[k])) {
+            const long lo = lo_of[j], hi = hi_of[j];
+            if (lo < 0 || hi > n || hi <= lo) {
+                return -1;
+            }
+            j = lo + path_nearest(x, y, lo, hi, qx[k], qy[k]);
+        }
+        out[k] = j;
+    }
+    return 0;
+}

@@ -151,3 +151,25 @@ class NearestVertex:
 
     def __call__(self, lo: int, hi: int, qx: float, qy: float) -> int:
         return self.first(lo, hi, qx, qy)
+
+    def follow(self, lo_of: np.ndarray, hi_of: np.ndarray, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
+        """For each point k the first nearest vertex in [lo_of[j], hi_of[j]) of the previous point's vertex j
+        (j = 0 before the first point; a non-finite point keeps j): the loop of metrics' station-following
+        projection, in C."""
+        from harness.kernels import load_kernel
+        n = len(self.x)
+        lo_of = np.ascontiguousarray(lo_of, dtype=np.int64)
+        hi_of = np.ascontiguousarray(hi_of, dtype=np.int64)
+        qx = np.ascontiguousarray(qx, dtype=float)
+        qy = np.ascontiguousarray(qy, dtype=float)
+        if not (lo_of.shape == hi_of.shape == (n,) and qx.shape == qy.shape and qx.ndim == 1):
+            raise ValueError("follow: window bounds per vertex and equally long point arrays expected")
+        out = np.empty(len(qx), dtype=np.int64)
+        f = load_kernel("path_kernel").path_follow
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long,
+                                              ctypes.c_void_p]
+        if f(self._px, self._py, lo_of.ctypes.data, hi_of.ctypes.data, n, qx.ctypes.data, qy.ctypes.data, len(qx),
+             out.ctypes.data) != 0:
+            raise ValueError("follow: a window outside the vertices")
+        return out
