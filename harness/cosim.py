@@ -111,10 +111,13 @@ class CoSimulator:
         self._der_buf = (ctypes.c_double * 3)()
         s = self._slave
         self._c = s.component
-        self._set_real = s.fmi2SetReal
-        self._get_real = s.fmi2GetReal
-        self._do_step = s.fmi2DoStep
-        self._set_der = s.fmi2SetRealInputDerivatives
+        # the per-step calls go straight to fmpy's ctypes functions (the same C calls; the status is checked
+        # here) unless fmpy logs the calls
+        raw = getattr(s, "_functions", {}) if getattr(s, "fmiCallLogger", None) is None else {}
+        self._set_real = raw.get("fmi2SetReal", s.fmi2SetReal)
+        self._get_real = raw.get("fmi2GetReal", s.fmi2GetReal)
+        self._do_step = raw.get("fmi2DoStep", s.fmi2DoStep)
+        self._set_der = raw.get("fmi2SetRealInputDerivatives", s.fmi2SetRealInputDerivatives)
 
     # -- lifecycle
     def close(self) -> None:
@@ -395,11 +398,12 @@ def case_grid(case, step: float = DEFAULT_STEP) -> np.ndarray:
 
 
 def run_open_loop(sim: CoSimulator, case, parameters: Mapping[str, float | int | str], step: float = DEFAULT_STEP,
-                  progress: Callable[[int], None] | None = None, interpolate: bool = True) -> Trace:
-    """(a) Replays the case's _in.csv from the reference's state at StartTime."""
+                  progress: Callable[[int], None] | None = None, interpolate: bool = True,
+                  use_c: bool = True) -> Trace:
+    """(a) Replays the case's _in.csv from the reference's state at StartTime (use_c: CoSimulator.open_loop)."""
     grid = case_grid(case, step)
     return sim.open_loop(grid, resample_inputs(case.inputs, grid), case.initial_state(), parameters,
-                         interpolate=interpolate, progress=progress)
+                         interpolate=interpolate, progress=progress, use_c=use_c)
 
 
 def run_closed_loop(sim: CoSimulator, case, parameters: Mapping[str, float | int | str], controller: Controller,

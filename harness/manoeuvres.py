@@ -23,6 +23,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from harness.scalar_lookup import NearestVertex, Table1D
+
 KMH = 1.0 / 3.6
 
 # ----------------------------------------------------------------------------------------- paths
@@ -152,13 +154,99 @@ class RoadPath:
             y = y + beyond * np.sin(psi)
         return x, y
 
+    @cached_property
+    def lookup(self) -> Table1D | None:
+        """The columns x, y, continuous psi, kappa over s as Python lists, for scalar queries bit for bit
+        equal to the numpy ones (`heading_at1`, `curvature_at1`, `project`); None if s is not strictly
+        increasing (the numpy path is then used)."""
+        ok = Table1D.usable(self.s) and bool(np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.y)))
+        return Table1D(self.s, self.x, self.y, self._psi_continuous, self.kappa) if ok else None
+
+    @cached_property
+    def _nearest(self) -> NearestVertex:
+        return NearestVertex(self.x, self.y)
+
+    def _wrap1(self, s: float) -> float:
+        # np.mod / np.clip of one float (Python's float % rounds and signs exactly like np.mod)
+        length = self.lookup.xp[-1]
+        if self.closed:
+            return s % length
+        return 0.0 if s < 0.0 else (length if s > length else s)
+
+    def heading_at1(self, s: float) -> float:
+        """heading_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.heading_at(s)) if lk is None else lk(self._wrap1(s), 2)
+
+    def curvature_at1(self, s: float) -> float:
+        """curvature_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.curvature_at(s)) if lk is None else lk(self._wrap1(s), 3)
+
     def project(self, x: float, y: float, s_hint: float | None = None, window: float = 25.0) -> tuple[float, float]:
         """(station, lateral offset) of the point: offset positive to the right of the path.
 
         With `s_hint` only stations within +-window of it are searched (needed on closed tracks and
         self-approaching paths); without it the whole path. Beyond the ends of an open path the
         station extends along the end tangents (negative before the start).
+
+        With a hint the search runs in C (harness/path_kernel.c) and the refinement on cached Python
+        lists (`lookup`); the result is bit for bit that of `project_numpy`, the plain implementation.
         """
+        s, e, _, _ = self.project_full(x, y, s_hint, window)
+        return s, e
+
+    def project_full(self, x: float, y: float, s_hint: float | None = None,
+                     window: float = 25.0) -> tuple[float, float, float, float]:
+        """`project` plus the path's heading and curvature at the station found (what heading_at and
+        curvature_at give there), from the same table look-up."""
+        lk = self.lookup
+        if s_hint is None or lk is None or not (math.isfinite(s_hint) and math.isfinite(x) and math.isfinite(y)):
+            s, e = self.project_numpy(x, y, s_hint, window)
+            return s, e, float(self.heading_at(s)), float(self.curvature_at(s))
+        x, y = float(x), float(y)
+        n = lk.n
+        sl, xl, yl = lk.xp, lk.cols[0], lk.cols[1]
+        step = sl[1] - sl[0]
+        length = sl[-1]
+        i0 = int(round(self._wrap1(float(s_hint)) / length * (n - 1))) if length > 0 else 0
+        w = int(math.ceil(window / max(step, 1e-9)))
+        lo, hi = i0 - w, i0 + w
+        if self.closed and (lo < 0 or hi > n - 2):
+            # the window wraps past the start: the index list runs lo mod (n - 1) .. n - 2, then 0 .. ; the
+            # first minimum over it is the first part's unless the second part has a strictly smaller one
+            m = n - 1
+            if hi - lo + 1 > m:
+                return self._project_numpy_full(x, y, s_hint, window)
+            a0, a1, b1 = lo % m, m, hi % m + 1  # [a0, a1) then [0, b1)
+            ia = a0 + self._nearest(a0, a1, x, y)
+            ib = self._nearest(0, b1, x, y)
+            da = (xl[ia] - x) ** 2 + (yl[ia] - y) ** 2
+            db = (xl[ib] - x) ** 2 + (yl[ib] - y) ** 2
+            i = ib if db < da else ia
+        else:
+            if not self.closed:
+                lo, hi = max(lo, 0), min(hi, n - 1)
+            i = lo + self._nearest.first(lo, hi + 1, x, y)  # the first minimum, as over the clipped index list
+        j0, t_c, t_raw = self._nearest.refine(self.closed, i, x, y)  # on the chords beside i, in C
+        j1 = j0 + 1
+        s = sl[j0] + t_c * (sl[j1] - sl[j0])
+        if not self.closed and ((j0 == 0 and t_raw < 0) or (j1 == n - 1 and t_raw > 1)):
+            s = sl[j0] + t_raw * (sl[j1] - sl[j0])
+        sw = self._wrap1(s)
+        if sw != s and not self.closed:  # beyond an end: the tangent extension of position_at
+            return self._project_numpy_full(x, y, s_hint, window)
+        px, py, psi, kappa = lk.at(sw, (0, 1, 2, 3))
+        e = float((x - px) * -math.sin(psi) + (y - py) * math.cos(psi))
+        return float(s), e, psi, kappa
+
+    def _project_numpy_full(self, x, y, s_hint, window):
+        s, e = self.project_numpy(x, y, s_hint, window)
+        return s, e, float(self.heading_at(s)), float(self.curvature_at(s))
+
+    def project_numpy(self, x: float, y: float, s_hint: float | None = None,
+                      window: float = 25.0) -> tuple[float, float]:
+        """`project` written with numpy throughout (the reference implementation; slower per call)."""
         n = len(self.s)
         step = self.s[1] - self.s[0] if n > 1 else 1.0
         if s_hint is None:
@@ -264,6 +352,24 @@ class SpeedProfile:
         """Longitudinal acceleration the profile implies, v dv/ds, at station s."""
         return np.interp(self._s(s), self.s, self._accel)
 
+    @cached_property
+    def lookup(self) -> Table1D | None:
+        """v and v dv/ds over s as Python lists for scalar queries (None: s not strictly increasing)."""
+        return Table1D(self.s, self.v, self._accel) if Table1D.usable(self.s) else None
+
+    def _s1(self, s: float) -> float:
+        return s % self.closed_length if self.closed_length else s
+
+    def speed_at1(self, s: float) -> float:
+        """speed_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.speed_at(s)) if lk is None else lk(self._s1(s), 0)
+
+    def acceleration_at1(self, s: float) -> float:
+        """acceleration_at for one station, as a float (same value)."""
+        lk = self.lookup
+        return float(self.acceleration_at(s)) if lk is None else lk(self._s1(s), 1)
+
     def time_at(self, s):
         """Time to reach station s from the profile's first station."""
         return np.interp(s, self.s, self._time)
@@ -304,23 +410,26 @@ def max_speed_profile(path: RoadPath, a_max: float, v_entry: float, a_brake_max:
     v_lim = np.minimum(v_lim, v_max)
     ds = np.diff(s)
 
-    def long_avail(v, kk):
-        ay = v * v * kk
-        return math.sqrt(max(a_max * a_max - ay * ay, 0.0))
-
-    v = v_lim.copy()
-    v[0] = min(v_entry, v_lim[0])
-    for i in range(len(s) - 1):  # forward: traction
-        a = long_avail(v[i], k[i])
+    # the passes run on Python floats (the same IEEE arithmetic as numpy's scalars, without their overhead)
+    v = v_lim.tolist()
+    k, ds = k.tolist(), ds.tolist()
+    v[0] = min(v_entry, v[0])
+    a2, sqrt = a_max * a_max, math.sqrt
+    for i in range(len(v) - 1):  # forward: traction (long_avail inlined)
+        vi = v[i]
+        ay = vi * vi * k[i]
+        a = sqrt(max(a2 - ay * ay, 0.0))
         if drive_limit is not None:
-            a = min(a, drive_limit(v[i]))
-        v[i + 1] = min(v_lim[i + 1], math.sqrt(v[i] ** 2 + 2.0 * a * ds[i]))
+            a = min(a, drive_limit(vi))
+        v[i + 1] = min(v[i + 1], sqrt(vi ** 2 + 2.0 * a * ds[i]))
     if v_exit is not None:
         v[-1] = min(v[-1], v_exit)
-    for i in range(len(s) - 2, -1, -1):  # backward: braking
-        a = min(long_avail(v[i + 1], k[i + 1]), a_brake_max)
-        v[i] = min(v[i], math.sqrt(v[i + 1] ** 2 + 2.0 * a * ds[i]))
-    return SpeedProfile(s.copy(), v, f"max speed, combined a_max = {a_max:.3g} m/s^2, entry {v_entry:.4g} m/s")
+    for i in range(len(v) - 2, -1, -1):  # backward: braking
+        vn = v[i + 1]
+        ay = vn * vn * k[i + 1]
+        a = min(sqrt(max(a2 - ay * ay, 0.0)), a_brake_max)
+        v[i] = min(v[i], sqrt(vn ** 2 + 2.0 * a * ds[i]))
+    return SpeedProfile(s.copy(), np.array(v), f"max speed, combined a_max = {a_max:.3g} m/s^2, entry {v_entry:.4g} m/s")
 
 
 # ------------------------------------------------------------------------------------ manoeuvres

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         announce_validation(args)
         t0 = time.perf_counter()
         result = run_validation(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir,
-                                progress=not args.no_progress)
+                                progress=not args.no_progress, echo=print)
         print_summary(result)
         print(f"making the validation figures {timings.expect('validation report')}".rstrip(), flush=True)
         t1 = time.perf_counter()

@@ -35,6 +35,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder for metrics.csv and report.html")
     add_junit_argument(p)
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes running cases side by side (default: one per core; 1: one after the other, "
+                        "as fast when the cores are busy with other work)")
+    p.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run the cases on this Dask scheduler instead (e.g. tcp://host:8786)")
     p.add_argument("--explore", nargs="+", default=None, metavar="DIR",
                    help="also report these `explore chicane|track --out DIR` results (optional section)")
     p.set_defaults(func=run)
@@ -80,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from harness.validation import print_summary, run_validation, validation_report, write_outputs
     announce_validation(args)
     result = run_validation(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir,
-                            progress=not args.no_progress)
+                            progress=not args.no_progress, workers=args.workers, dask=args.dask, echo=print)
     started = time.perf_counter()
     print(f"co-simulation done ({result.elapsed:.1f} s); making the figures and the report", flush=True)
     report = validation_report(result)
