@@ -106,6 +106,9 @@ KNOWN_FAILURES: dict[tuple[str, str], frozenset[str] | str] = {
     ("chicane_090_ford_escort", "closed_loop"): frozenset({"path_error"}),
     ("chicane_100_ford_escort", "closed_loop"): frozenset({"path_error"}),
     ("circle_r60_ford_escort", "open_loop"): frozenset({"v_y", "psi_dot"}),
+    # measured along the reference's own lap since the path error follows the station (max 0.372 m > 0.3);
+    # the nearest point of any lap, which the Escort's widening laps made look closer, passed
+    ("circle_r60_ford_escort", "closed_loop"): frozenset({"path_error"}),
     ("dlc_080_ford_escort", "open_loop"): frozenset({"psi_dot"}),
     ("dlc_080_ford_escort", "closed_loop"): frozenset({"v_y", "psi_dot"}),
     ("handling_track_ford_escort", "open_loop"): frozenset({"v_x", "v_y", "psi_dot"}),
