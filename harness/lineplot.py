@@ -111,11 +111,21 @@ def _finite_runs(px: np.ndarray, py: np.ndarray) -> list[np.ndarray]:
 
 
 def _path_d(px: np.ndarray, py: np.ndarray, pieces: list[np.ndarray]) -> str:
-    """SVG path data of the kept points, one decimal, a subpath per piece."""
+    """SVG path data of the kept points, a subpath per piece: the first point absolute, the others as
+    moves relative to it in half pixels (the viewBox is in pixels of a 1100 px wide figure, so half a
+    pixel is below what a reader sees and the page stays small)."""
     out = []
     for k in pieces:
-        pts = [f"{x:.1f} {y:.1f}" for x, y in zip(px[k].tolist(), py[k].tolist())]
-        out.append("M" + "L".join(pts))
+        hx = np.rint(np.asarray(px[k], float) * 2.0).astype(np.int64)
+        hy = np.rint(np.asarray(py[k], float) * 2.0).astype(np.int64)
+        parts = [f"M{hx[0] / 2:g} {hy[0] / 2:g}"]
+        dx, dy = np.diff(hx), np.diff(hy)
+        moves = [f"{a / 2:g} {b / 2:g}" for a, b in zip(dx.tolist(), dy.tolist()) if a or b]
+        if moves:
+            parts.append("l" + " ".join(moves))
+        elif len(k) > 1:
+            parts.append("l0 0")
+        out.append("".join(parts))
     return "".join(out)
 
 

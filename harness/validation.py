@@ -87,7 +87,7 @@ class RunOptions:
     car: str | None = None
     replay: str = "c"            # open loop: "c" (harness/fmi/replay.c) or "fmpy" (the Python loop)
     fast_driver: bool = True     # the driver's scalar look-ups (bit for bit the numpy ones) or numpy
-    figures: str | None = "png"  # per-case figures made with the runs: "png", "svg", "matplotlib" or None
+    figures: str | None = "svg"  # per-case figures made with the runs: "png", "svg", "matplotlib" or None
 
 
 @dataclass
@@ -234,7 +234,7 @@ def run_validation(fmu_path: str | Path | None = None, case_names: Sequence[str]
                    modes: Sequence[str] = MODES, step: float = DEFAULT_STEP, car: str | None = None,
                    reference_dir: str | Path | None = None, progress: bool = True, workers: int | None = None,
                    dask: str | None = None, replay: str = "c", fast_driver: bool = True,
-                   figures: str | None = "png", echo: Callable[[str], None] | None = None) -> ValidationRun:
+                   figures: str | None = "svg", echo: Callable[[str], None] | None = None) -> ValidationRun:
     """Co-simulates the FMU on the cases (default: all under the reference folder) in each mode.
 
     workers: processes running cases side by side (default `default_workers`: one per core, at most one
@@ -294,7 +294,7 @@ def validation_report(run: ValidationRun, title: str = "LT-CAR FMU validation ag
     kind asked, default: the run's), else they are made here ("png", "svg", or "matplotlib")."""
     from harness.report import Report, validation_sections
     report = Report(title, intro_html=READING_GUIDE)
-    figures = figures or run.figure_kind or "png"
+    figures = figures or run.figure_kind or "svg"
     made = run.figures if figures == run.figure_kind else None
     report.extend(validation_sections(run.cases, run.traces, run.comparisons, run.identity, run.parameters,
                                       run.notes, run.units, made, figures))

@@ -170,7 +170,8 @@ def test_validate_command_on_the_synthetic_case(synthetic, tmp_path):
     # the FMU replays its own output: the errors are those of the master, far below the bounds
     assert float(body["path_error"][4]) < 5e-4 and float(body["v_y"][4]) < 2e-4
     html = (out / "report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 3
+    # the case figures as inline SVG (line plots need no bitmap), the synthetic case has three
+    assert html.count("<svg") >= 3 and html.count("</svg>") == html.count("<svg")
     assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", html), "the report must not load anything"
     assert "<script" not in html
     fmu = LoadedFmu.load(DEFAULT_FMU)
