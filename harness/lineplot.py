@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import html as _html
 import math
+import uuid
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -154,15 +155,16 @@ class SvgCanvas:
     def __init__(self, width: float, height: float, font: float) -> None:
         self.width, self.height, self.font = width, height, font
         self.parts: list[str] = []
-        self._clip = 0
+        self._clips: dict[tuple, str] = {}
+        self._prefix = uuid.uuid4().hex[:8]
 
     def rect(self, x, y, w, h, fill="#fff", stroke="#999", sw=0.8, opacity=1.0):
         op = f' fill-opacity="{opacity:g}"' if opacity < 1 else ""
-        self.parts.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{w:.1f}" height="{h:.1f}" fill="{fill}"{op} '
+        self.parts.append(f'<rect x="{x:.0f}" y="{y:.0f}" width="{w:.0f}" height="{h:.0f}" fill="{fill}"{op} '
                           f'stroke="{stroke}" stroke-width="{sw:g}"/>')
 
     def segments(self, segs: list[tuple[float, float, float, float]], color: str, sw: float):
-        d = "".join(f"M{a:.1f} {b:.1f}L{c:.1f} {e:.1f}" for a, b, c, e in segs)
+        d = "".join(f"M{a:.0f} {b:.0f}L{c:.0f} {e:.0f}" for a, b, c, e in segs)
         self.parts.append(f'<path d="{d}" stroke="{color}" stroke-width="{sw:g}" fill="none"/>')
 
     def text(self, x, y, s, anchor="middle", bold=False, rotate=False, size=None):
@@ -172,11 +174,11 @@ class SvgCanvas:
         if size:
             attrs += f' font-size="{size:g}"'
         if rotate:
-            attrs += f' transform="rotate(-90 {x:.1f} {y:.1f})"'
-        self.parts.append(f'<text x="{x:.1f}" y="{y:.1f}"{attrs}>{_esc(s)}</text>')
+            attrs += f' transform="rotate(-90 {x:.0f} {y:.0f})"'
+        self.parts.append(f'<text x="{x:.0f}" y="{y:.0f}"{attrs}>{_esc(s)}</text>')
 
     def circle(self, x, y, r, color):
-        self.parts.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="{r:g}" fill="{color}" stroke="none"/>')
+        self.parts.append(f'<circle cx="{x:.0f}" cy="{y:.0f}" r="{r:g}" fill="{color}" stroke="none"/>')
 
     def polyline(self, px, py, pieces, color, sw, dash="", opacity=1.0, clip=None):
         style = f'stroke="{color}" stroke-width="{sw:g}" fill="none" stroke-linejoin="round"'
@@ -185,11 +187,13 @@ class SvgCanvas:
         if opacity < 1:
             style += f' stroke-opacity="{opacity:g}"'
         if clip is not None:
-            self._clip += 1
-            cid = f"k{id(self) % 10**6}_{self._clip}"
-            x, y, w, h = clip
-            self.parts.append(f'<clipPath id="{cid}"><rect x="{x:.1f}" y="{y:.1f}" width="{w:.1f}" height="{h:.1f}"/>'
-                              f'</clipPath>')
+            cid = self._clips.get(tuple(clip))
+            if cid is None:   # one clip path per panel box; ids unique on the page (figures come from workers)
+                cid = f"k{self._prefix}_{len(self._clips) + 1}"
+                self._clips[tuple(clip)] = cid
+                x, y, w, h = clip
+                self.parts.append(f'<clipPath id="{cid}"><rect x="{x:.0f}" y="{y:.0f}" width="{w:.0f}" '
+                                  f'height="{h:.0f}"/></clipPath>')
             style += f' clip-path="url(#{cid})"'
         self.parts.append(f'<path {style} d="{_path_d(px, py, pieces)}"/>')
 
@@ -406,7 +410,7 @@ def draw_panel(cv, p: Panel, x0: float, y0: float, w: float, h: float) -> None:
             thinned = []
             for run in pieces:
                 r = _per_column(px, py, run, 0.5)
-                thinned += [r[s] for s in simplify(px[r], py[r])]
+                thinned += [r[s] for s in simplify(px[r], py[r], tol=0.5)]
             pieces = thinned
         pieces = [k for k in pieces if len(k) >= 2]
         if pieces:
