@@ -64,11 +64,11 @@ class CsCost:
         return float(r @ r) / len(r)
 
 
-def run_ours(fmu, car, case, start, bounds, substeps, sensitivity_substeps=None):
+def run_ours(fmu, car, case, start, bounds, substeps, sensitivity_substeps=None, differences="forward"):
     from harness.calibration import build_problem, calibrate
     t = time.perf_counter()
     problem = build_problem(fmu, [case], car, NAMES, bounds, signals=SIGNALS, start=start, substeps=substeps,
-                            sensitivity_substeps=sensitivity_substeps)
+                            sensitivity_substeps=sensitivity_substeps, differences=differences)
     res = calibrate(problem)
     return {"x": np.array([res.parameters[n] for n in NAMES]), "time": time.perf_counter() - t,
             "simulations": problem.simulations, "sensitivity runs": problem.sensitivity_runs,
@@ -154,13 +154,15 @@ def main(argv=None) -> int:
     ap.add_argument("--substeps", type=int, default=8)
     ap.add_argument("--sensitivity-substeps", type=int, default=None,
                     help="RK4 steps per interval of the map the sensitivities are propagated through (default: substeps)")
+    ap.add_argument("--parameter-differences", choices=("forward", "central"), default="forward",
+                    help="F_p by forward (default) or central differences of the one-step map")
     args = ap.parse_args(argv)
     fmu, car, case, start, bounds = setup()
     score = CsCost(fmu, car, case)
     print(f"open-loop dlc_080, {len(case.time)} samples, parameters {', '.join(NAMES)}; start factors {START_FACTORS}; "
           f"start cost {score.cost([start[n] for n in NAMES]):.6g}")
     results = {"this harness (LM, FMU sensitivities)": run_ours(fmu, car, case, start, bounds, args.substeps,
-                                                                         args.sensitivity_substeps),
+                                                                args.sensitivity_substeps, args.parameter_differences),
                "scipy least_squares, FD Jacobian": run_fd(fmu, car, case, start, bounds)}
     if not args.no_modestpy:
         try:

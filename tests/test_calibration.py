@@ -101,6 +101,56 @@ def test_sensitivities_equal_differences_of_whole_simulations(fmu_path, car, mad
     assert gap.max() < 1e-6, gap
 
 
+def test_the_sensitivity_kernel_equals_the_recursion_of_the_one_step_jacobians(fmu_path, car, made):
+    """pk_sensitivities (S_{k+1} = F_x S_k + F_p in one C pass, F_x S_k seeded by S_k's columns) against the
+    same recursion built from pk_linearize's full one-step Jacobians and pk_increment_all's differences."""
+    from harness.calibration.sensitivity import _loaded, _model, _rollout, substep_grid
+    from harness.fmi import STATE_NAMES
+    names = ["b_y_front", "I_zz"]
+    loaded = _loaded(str(fmu_path))
+    base = _model(loaded, car)
+    h, U = substep_grid(made.time, made.inputs, 2)
+    X = _rollout(base, h, made.x0, U)[:-1]
+    dp = np.array([1e-5 * car[n] for n in names])
+    perturbed = [_model(loaded, {**car, n: car[n] + sign * d}, 1 + 2 * i + j)
+                 for i, (n, d) in enumerate(zip(names, dp)) for j, sign in enumerate((1.0, -1.0))]
+    S = base.sensitivities(h, X, U, perturbed, dp, central=True)
+    _, Fz = base.linearize(h, X, U)
+    nx = len(STATE_NAMES)
+    Fp = np.stack([(perturbed[2 * i].increment_all(h, X, U) - perturbed[2 * i + 1].increment_all(h, X, U)) / (2 * d)
+                   for i, d in enumerate(dp)], axis=-1)
+    ref = np.zeros_like(S)
+    for k in range(len(h)):
+        ref[k + 1] = Fz[k, :, :nx] @ ref[k] + Fp[k]
+    assert np.max(np.abs(S - ref) / np.max(np.abs(ref), axis=(0, 1))) < 1e-12
+    forward = base.sensitivities(h, X, U, perturbed[::2], dp, central=False)   # p + dp against the base
+    assert 0 < np.max(np.abs(forward - ref) / np.max(np.abs(ref), axis=(0, 1))) < 1e-4
+    with pytest.raises(ValueError, match="perturbed instances for 2 parameters"):
+        base.sensitivities(h, X, U, perturbed[:3], dp, central=True)
+
+
+def test_forward_differences_in_the_parameters_are_close_to_central(fmu_path, car, made):
+    names = ["b_y_front", "d_y_rear", "I_zz"]
+    central = respond(str(fmu_path), car, names, made, SIGNALS, differences="central")
+    forward = respond(str(fmu_path), car, names, made, SIGNALS)
+    scale = np.max(np.abs(central.dy_dp), axis=0)
+    assert np.max(np.abs(forward.dy_dp - central.dy_dp) / scale) < 1e-6
+    with pytest.raises(ValueError, match="differences must be one of"):
+        respond(str(fmu_path), car, names, made, SIGNALS, differences="backward")
+
+
+def test_the_trials_trajectory_is_reused_for_its_jacobian(fmu_path, car, made):
+    p = {**car, "I_zz": 1.01 * car["I_zz"]}
+    trial = respond(str(fmu_path), p, ["I_zz"], made, SIGNALS, sensitivities=False)
+    full = respond(str(fmu_path), p, ["I_zz"], made, SIGNALS)
+    assert trial.simulated and not full.simulated
+    assert np.array_equal(trial.y, full.y)
+    again = respond(str(fmu_path), p, ["I_zz"], made, SIGNALS)   # used once: simulated again
+    assert again.simulated and np.array_equal(again.y, full.y) and np.array_equal(again.dy_dp, full.dy_dp)
+    other = respond(str(fmu_path), {**p, "h": 1.01 * car["h"]}, ["I_zz"], made, SIGNALS)
+    assert other.simulated
+
+
 def test_a_refused_trial_costs_the_trial_not_the_calibration():
     # the model refuses theta < 0.5 (as the FMU refuses a car that spins below v_min); the unconstrained
     # minimum is at 0.4: the first Gauss-Newton step lands in the refused region

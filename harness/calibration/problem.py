@@ -17,7 +17,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, CaseData, CaseResponse, respond
+from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, DIFFERENCES, CaseData, CaseResponse, respond
 from harness.calibration.solver import CalibrationError, Confidence, LmResult, confidence, determined, levenberg_marquardt
 from harness.calibration.sweep import SerialExecutor, run_all
 from harness.fmi import STATE_NAMES, LoadedFmu
@@ -78,6 +78,7 @@ class CalibrationProblem:
     weights: dict[str, np.ndarray] = field(default_factory=dict)   # case name -> per-signal weights
     substeps: int = DEFAULT_SUBSTEPS
     sensitivity_substeps: int | None = None
+    differences: str = "forward"              # F_p by forward or central differences (sensitivity.respond)
     simulations: int = 0
     sensitivity_runs: int = 0
     last_failures: list[str] = field(default_factory=list)
@@ -91,9 +92,9 @@ class CalibrationProblem:
 
     def responses(self, values: np.ndarray, executor=None, sensitivities: bool = True) -> list[CaseResponse]:
         task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
-                                 sensitivities, self.substeps, self.sensitivity_substeps)
+                                 sensitivities, self.substeps, self.sensitivity_substeps, self.differences)
         out = run_all(executor or SerialExecutor(), task, self.cases)
-        self.simulations += len(self.cases)
+        self.simulations += sum(1 for r in out if r.simulated)    # a trial's trajectory reused is not simulated again
         self.sensitivity_runs += len(self.cases) if sensitivities else 0
         return out
 
@@ -116,15 +117,16 @@ class CalibrationProblem:
         return r, (np.concatenate(Js) if Js else None)
 
 
-def _case_task(fmu, parameters, names, signals, sensitivities, substeps, sensitivity_substeps, case):
+def _case_task(fmu, parameters, names, signals, sensitivities, substeps, sensitivity_substeps, differences, case):
     return respond(fmu, parameters, names, case, signals, sensitivities=sensitivities, substeps=substeps,
-                   sensitivity_substeps=sensitivity_substeps)
+                   sensitivity_substeps=sensitivity_substeps, differences=differences)
 
 
 def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[str, float], names: Sequence[str],
                   bounds: Mapping[str, tuple[float, float]] | None = None, signals: Sequence[str] = DEFAULT_SIGNALS,
                   start: Mapping[str, float] | None = None, default_bounds: tuple[float, float] = (0.5, 1.5),
-                  substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None) -> CalibrationProblem:
+                  substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None,
+                  differences: str = "forward") -> CalibrationProblem:
     """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value."""
     names = tuple(names)
     if not cases:
@@ -176,8 +178,10 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
     if substeps < 1 or (sensitivity_substeps is not None and (sensitivity_substeps < 1 or substeps % sensitivity_substeps)):
         raise CalibrationError(f"substeps {substeps} must be >= 1 and a multiple of the sensitivity substeps "
                                f"{sensitivity_substeps}")
+    if differences not in DIFFERENCES:
+        raise CalibrationError(f"parameter differences {differences!r}: expected one of {', '.join(DIFFERENCES)}")
     return CalibrationProblem(fmu, list(cases), base, names, np.array(lower), np.array(upper), signals, weights,
-                              substeps, sensitivity_substeps)
+                              substeps, sensitivity_substeps, differences)
 
 
 @dataclass

@@ -35,7 +35,9 @@ import numpy as np
 from harness.fmi import INPUT_NAMES, STATE_NAMES, FmuError, LoadedFmu
 
 DEFAULT_SUBSTEPS = 8
-FD_REL_STEP = 1e-5  # central differences in p: truncation ~ (1e-5)^2, rounding ~ 1e-16 / 1e-5
+DIFFERENCES = ("forward", "central")
+FD_REL_STEP = 1e-5       # central differences in p: truncation ~ (1e-5)^2, rounding ~ 1e-16 / 1e-5
+FORWARD_REL_STEP = 2e-8  # forward differences in p: truncation ~ 2e-8, rounding ~ 1e-16 / 2e-8 (~ sqrt(eps))
 
 
 @dataclass(frozen=True)
@@ -81,7 +83,8 @@ class CaseResponse:
     y: np.ndarray | None                  # (n, len(signals)); None when the FMU refused
     dy_dp: np.ndarray | None = None       # (n, len(signals), len(parameters))
     failure: str | None = None            # the FMU's refusal (this trial's parameters), or None
-    evaluations: int = 0                  # whole-grid RK4 passes (1 simulation + 2 per parameter for F_p)
+    evaluations: int = 0                  # whole-grid passes: the simulation (0 if reused) + 1 per perturbed instance
+    simulated: bool = True                # False when the trajectory of the same trial was reused
 
 
 _FMU_CACHE: dict[str, LoadedFmu] = {}
@@ -133,7 +136,8 @@ def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[n
 
 def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], case: CaseData,
             signals: Sequence[str], sensitivities: bool = True, substeps: int = DEFAULT_SUBSTEPS,
-            rel_step: float = FD_REL_STEP, sensitivity_substeps: int | None = None) -> CaseResponse:
+            rel_step: float | None = None, sensitivity_substeps: int | None = None,
+            differences: str = "forward") -> CaseResponse:
     """The response of one case for one parameter set (a picklable task for an executor).
 
     A parameter set the FMU refuses (at initialization or anywhere along the trajectory) gives a
@@ -144,14 +148,23 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
     derivatives (up to the F_p differences) of the simulated trajectory; fewer give the derivatives of a
     coarser RK4 map linearized along the same fine trajectory: cheaper, and accurate to that coarser
     map's truncation error, which changes a Gauss-Newton step's direction, not the optimum (the residuals
-    stay those of the fine map)."""
+    stay those of the fine map).
+
+    differences: F_p (and g_p) by "forward" differences (one perturbed instance per parameter, the base
+    increment from the same pass; relative step FORWARD_REL_STEP, ~1e-8 relative error) or "central"
+    (two per parameter, FD_REL_STEP, ~1e-10): forward costs about 30 % less per Jacobian."""
+    if differences not in DIFFERENCES:
+        raise ValueError(f"differences must be one of {DIFFERENCES}, got {differences!r}")
+    central = differences == "central"
+    if rel_step is None:
+        rel_step = FD_REL_STEP if central else FORWARD_REL_STEP
     from harness.fmi import ModelEvaluationError
     loaded = _loaded(fmu)
     signals = tuple(signals)
     names = tuple(names)
     try:
         return _respond(loaded, dict(parameters), names, case, signals, sensitivities, substeps, rel_step,
-                        sensitivity_substeps or substeps)
+                        sensitivity_substeps or substeps, central)
     except ModelEvaluationError as exc:
         return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {_with_time(str(exc), case, substeps)}")
     except FmuError as exc:  # e.g. a parameter outside the FMU's range, refused at initialization
@@ -160,15 +173,19 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
 
 def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, ...], case: CaseData,
              signals: tuple[str, ...], sensitivities: bool, substeps: int, rel_step: float,
-             sens_substeps: int) -> CaseResponse:
+             sens_substeps: int, central: bool = True) -> CaseResponse:
     if substeps < 1 or sens_substeps < 1 or substeps % sens_substeps:
         raise ValueError(f"sensitivity substeps {sens_substeps} must divide the substeps {substeps}")
-    nx = len(STATE_NAMES)
     h, U = substep_grid(case.time, case.inputs, substeps)
     model = _model(loaded, parameters)
-    evaluations = 1
-    n = len(h)
-    X = _rollout(model, h, case.x0, U)
+    key = _trajectory_key(loaded, parameters, case, substeps)
+    cached = _TRAJECTORIES.get(key)
+    if cached is None:
+        X = _rollout(model, h, case.x0, U)
+        evaluations = 1
+    else:   # the trial simulated these parameters already: its trajectory is reused for the Jacobian
+        X = cached
+        evaluations = 0
     Xc = X[::substeps]                     # the communication points
     Uc = case.inputs                       # the inputs set at each point (as the CS master sets them)
     state_idx = {s: STATE_NAMES.index(s) for s in signals if s in STATE_NAMES}
@@ -177,27 +194,40 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
     y = np.column_stack([Xc[:, state_idx[s]] if s in state_idx else Yo[:, out_names.index(s)]
                          for s in signals])
     if not sensitivities or not names:
+        _remember(key, X)
         return CaseResponse(case.name, signals, y, None, evaluations=evaluations)
+    _TRAJECTORIES.pop(key, None)
+    simulated = cached is None
     stride = substeps // sens_substeps
     if stride > 1:   # the coarser map, along the fine trajectory
         h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
                    np.ascontiguousarray(U[::stride]))
-        n = len(h)
-    _, Fz = model.linearize(h, X[:-1], U)  # exact one-step Jacobians [F_x F_u]
-    Fx = Fz[:, :, :nx]
-    Gx = model.output_jacobian(Xc, Uc, out_names)[:, :, :nx] if out_names else None
     npar = len(names)
-    Fp = np.empty((n, nx, npar))
-    Gp = np.empty((len(Xc), len(out_names), npar))
-    for i, name in enumerate(names):
+    dp = np.array([rel_step * max(abs(float(parameters[n])), 1e-8) for n in names])
+    perturbed = []
+    slot = 1
+    for name, d in zip(names, dp):
         p0 = float(parameters[name])
-        dp = rel_step * max(abs(p0), 1e-8)
-        plus, minus = _model(loaded, {**parameters, name: p0 + dp}, 1), _model(loaded, {**parameters, name: p0 - dp}, 2)
-        Fp[:, :, i] = (plus.increment_all(h, X[:-1], U) - minus.increment_all(h, X[:-1], U)) / (2 * dp)
-        if out_names:
-            Gp[:, :, i] = (plus.outputs(Xc, Uc, out_names) - minus.outputs(Xc, Uc, out_names)) / (2 * dp)
-        evaluations += 2
-    S = _forward_sensitivities(Fx, Fp)[::sens_substeps]    # (n_c, nx, npar)
+        for sign in ((1.0, -1.0) if central else (1.0,)):
+            perturbed.append(_model(loaded, {**parameters, name: p0 + sign * d}, slot))
+            slot += 1
+    # S_{j+1} = F_x S_j + F_p along the trajectory, one C pass (FmiModel.sensitivities)
+    S = model.sensitivities(h, X[:-1], U, perturbed, dp, central=central)[::sens_substeps]  # (n_c, nx, npar)
+    evaluations += len(perturbed)
+    if out_names:
+        Gx = model.output_jacobian(Xc, Uc, out_names)[:, :, :len(STATE_NAMES)]
+        Gp = np.empty((len(Xc), len(out_names), npar))
+        # g_p always by central differences: an output (an axle load ~ 4 kN) is not an increment, a forward
+        # difference at FORWARD_REL_STEP would round to its size
+        for i, name in enumerate(names):
+            if central:
+                plus, minus, d = perturbed[2 * i], perturbed[2 * i + 1], dp[i]
+            else:
+                p0 = float(parameters[name])
+                d = FD_REL_STEP * max(abs(p0), 1e-8)
+                plus = _model(loaded, {**parameters, name: p0 + d}, slot)
+                minus = _model(loaded, {**parameters, name: p0 - d}, slot + 1)
+            Gp[:, :, i] = (plus.outputs(Xc, Uc, out_names) - minus.outputs(Xc, Uc, out_names)) / (2 * d)
     dy = np.empty((len(Xc), len(signals), npar))
     for j, s in enumerate(signals):
         if s in state_idx:
@@ -205,7 +235,25 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
         else:
             o = out_names.index(s)
             dy[:, j, :] = np.einsum("kx,kxp->kp", Gx[:, o, :], S) + Gp[:, o, :]
-    return CaseResponse(case.name, signals, y, dy, evaluations=evaluations)
+    return CaseResponse(case.name, signals, y, dy, evaluations=evaluations, simulated=simulated)
+
+
+_TRAJECTORIES: dict[tuple, np.ndarray] = {}
+_MAX_TRAJECTORIES = 16
+
+
+def _trajectory_key(loaded: LoadedFmu, parameters: Mapping[str, float], case: CaseData, substeps: int) -> tuple:
+    """What a simulated trajectory depends on: the FMU, every parameter, the case's grid, inputs and start."""
+    return (str(loaded.path), tuple(sorted((k, float(v)) for k, v in parameters.items())), case.name, substeps,
+            case.time.tobytes(), case.inputs.tobytes(), np.asarray(case.x0, float).tobytes())
+
+
+def _remember(key: tuple, X: np.ndarray) -> None:
+    """Keeps the trajectory of a trial without sensitivities: when the solver accepts the trial it asks for
+    the Jacobian at the same parameters, which then needs no second simulation."""
+    if len(_TRAJECTORIES) >= _MAX_TRAJECTORIES:
+        _TRAJECTORIES.pop(next(iter(_TRAJECTORIES)))
+    _TRAJECTORIES[key] = X
 
 
 def _with_time(message: str, case: CaseData, substeps: int) -> str:
@@ -224,15 +272,6 @@ def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
     n, nx, nu = len(h), len(x0), U.shape[1]
     X, _ = model.project(h, np.asarray(x0, float), np.zeros((n, nx)), U, np.zeros((n, nu, nx)))
     return X
-
-
-def _forward_sensitivities(Fx: np.ndarray, Fp: np.ndarray) -> np.ndarray:
-    """S_{j+1} = F_x,j S_j + F_p,j from S_0 = 0 (discrete forward sensitivity equations)."""
-    n, nx, npar = Fp.shape
-    S = np.zeros((n + 1, nx, npar))
-    for j in range(n):
-        S[j + 1] = Fx[j] @ S[j] + Fp[j]
-    return S
 
 
 def relative_mismatch(a: np.ndarray, b: np.ndarray) -> float:

@@ -32,6 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sensitivity-substeps", type=int, default=None,
                    help="RK4 steps per interval of the map the sensitivities go through (a divisor of --substeps; "
                         "default: --substeps, the exact derivatives of the simulated map)")
+    p.add_argument("--parameter-differences", choices=("forward", "central"), default="forward",
+                   help="F_p, the one-step map's derivative in the parameters (FMI 2.0 has no directional "
+                        "derivatives in parameters): forward (default, ~1e-8 relative) or central differences "
+                        "(~1e-10, one more instance per parameter)")
     p.add_argument("--max-iterations", type=int, default=50,
                    help="Levenberg-Marquardt iterations at most (default 50)")
     p.add_argument("--fmu", default=None, help="FMU (default build/ltcar.fmu, or $LTCAR_FMU)")
@@ -97,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     cases = [case_data(c, start=start, stop=stop) for c in load_cases(args.cases, args.reference_dir)]
     problem = build_problem(fmu, cases, car.parameters, args.parameters, parse_bounds(args.bounds),
                             signals=args.signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
-                            sensitivity_substeps=args.sensitivity_substeps)
+                            sensitivity_substeps=args.sensitivity_substeps, differences=args.parameter_differences)
     executor = make_executor(*_executor_choice(args, len(cases)))
     try:
         result = calibrate(problem, executor, max_iterations=args.max_iterations)

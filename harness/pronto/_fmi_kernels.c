@@ -78,6 +78,13 @@ static int eval_df(const pk_ctx *c, const double *seed, double *df)
     return finite_all(df, c->nx) ? 0 : -1;
 }
 
+/* f_x(x, u) . seed (states only: the inputs are measured, without tangent), at the last set_point */
+static int eval_dfx(const pk_ctx *c, const double *seed, double *df)
+{
+    if (c->get_dir_der(c->component, c->vr_der, (size_t)c->nx, c->vr_known, (size_t)c->nx, seed, df) > 1) return -1;
+    return finite_all(df, c->nx) ? 0 : -1;
+}
+
 /* One RK4 step; the stage points are kept in xs (4 x nx) for derivatives. */
 static int rk4_step(const pk_ctx *c, const double *x, const double *u, double h, double *xn, double *xs, double *ks)
 {
@@ -165,6 +172,63 @@ int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const
     int nx = c->nx, nz = nx + c->nu;
     for (int k = 0; k < n; k++)
         if (rk4_step_jac(c, X + k * nx, U + k * c->nu, h[k], Xn + k * nx, Fz + (size_t)k * nx * nz)) return 1 + k;
+    return 0;
+}
+
+/* Forward sensitivities of an RK4 trajectory with respect to npar parameters, in one pass:
+ *   S_{k+1} = F_x(x_k, u_k) S_k + F_p(x_k, u_k),  S_0 = 0,  k < n,
+ * S (n + 1, nx, npar) row major, X the n + 1 points the map is linearized along (inputs U[k] held).
+ * F_x S_k is the chain rule through the four stages with fmi2GetDirectionalDerivative seeded by the
+ * npar columns of S_k (tangent of stage s: S_k + c_s h dk_{s-1}), so each stage point costs one f and
+ * npar directional derivatives, not nx + nu. F_p is a difference of the RK4 increment F - x (summed
+ * without x, so it keeps its digits) between instances whose parameter a is perturbed: forward
+ * (central == 0): (D(pc[a]) - D(c)) / dp[a], the base increment D(c) coming from the same stages;
+ * central: (D(pc[2a]) - D(pc[2a + 1])) / (2 dp[a]), pc[2a] at p + dp, pc[2a + 1] at p - dp.
+ * Returns 0, or 1 + k at a refusal at grid index k (by the base or a perturbed instance). */
+int pk_sensitivities(const pk_ctx *c, const pk_ctx *pc, int npar, int central, const double *dp, int n,
+                     const double *h, const double *X, const double *U, double *S)
+{
+    int nx = c->nx;
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
+    static const double w[4] = {1.0, 2.0, 2.0, 1.0};
+    double y[PK_MAX], ks[4 * PK_MAX], seed[PK_MAX], xs[4 * PK_MAX], kp[4 * PK_MAX], xn[PK_MAX];
+    double dk[4 * PK_MAX * PK_MAX]; /* (stage, parameter, row) */
+    double dplus[PK_MAX], dminus[PK_MAX];
+    if (npar < 1 || npar > PK_MAX || nx > PK_MAX) return -1;
+    memset(S, 0, sizeof(double) * (size_t)nx * (size_t)npar);
+    for (int k = 0; k < n; k++) {
+        const double *x = X + (size_t)k * nx, *u = U + (size_t)k * c->nu, *Sk = S + (size_t)k * nx * npar;
+        double *Sn = S + (size_t)(k + 1) * nx * npar, hk = h[k];
+        for (int s = 0; s < 4; s++) {
+            for (int i = 0; i < nx; i++) y[i] = x[i] + (s ? frac[s] * hk * ks[(s - 1) * nx + i] : 0.0);
+            if (eval_f(c, y, u, ks + s * nx)) return 1 + k;   /* leaves the stage point set */
+            for (int a = 0; a < npar; a++) {
+                const double *prev = s ? dk + ((s - 1) * npar + a) * nx : NULL;
+                for (int i = 0; i < nx; i++) seed[i] = Sk[i * npar + a] + (prev ? frac[s] * hk * prev[i] : 0.0);
+                if (eval_dfx(c, seed, dk + (s * npar + a) * nx)) return 1 + k;
+            }
+        }
+        for (int a = 0; a < npar; a++) {
+            const pk_ctx *cp = central ? pc + 2 * a : pc + a;
+            if (rk4_step(cp, x, u, hk, xn, xs, kp)) return 1 + k;
+            for (int i = 0; i < nx; i++)
+                dplus[i] = hk / 6.0 * (kp[i] + 2.0 * kp[nx + i] + 2.0 * kp[2 * nx + i] + kp[3 * nx + i]);
+            if (central) {
+                if (rk4_step(pc + 2 * a + 1, x, u, hk, xn, xs, kp)) return 1 + k;
+                for (int i = 0; i < nx; i++)
+                    dminus[i] = hk / 6.0 * (kp[i] + 2.0 * kp[nx + i] + 2.0 * kp[2 * nx + i] + kp[3 * nx + i]);
+            } else {
+                for (int i = 0; i < nx; i++)
+                    dminus[i] = hk / 6.0 * (ks[i] + 2.0 * ks[nx + i] + 2.0 * ks[2 * nx + i] + ks[3 * nx + i]);
+            }
+            double step = central ? 2.0 * dp[a] : dp[a];
+            for (int i = 0; i < nx; i++) {
+                double t = 0.0;
+                for (int s = 0; s < 4; s++) t += w[s] * dk[(s * npar + a) * nx + i];
+                Sn[i * npar + a] = Sk[i * npar + a] + hk / 6.0 * t + (dplus[i] - dminus[i]) / step;
+            }
+        }
+    }
     return 0;
 }
 

@@ -34,6 +34,8 @@ _SIGNATURES = {
     "pk_step_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),
     "pk_increment_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),
     "pk_linearize": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P], c_int),
+    "pk_sensitivities": ([ctypes.POINTER(PkCtx), ctypes.POINTER(PkCtx), c_int, c_int, P, c_int, P, P, P, P],
+                         c_int),
     "pk_weighted_hessians": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, c_double, c_int, P], c_int),
     "pk_project": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),
     "pk_lq_backward2": ([c_int, c_int, c_int, P, P, P, P, P, P, P, P, P, P, P, ctypes.POINTER(c_int)], c_int),

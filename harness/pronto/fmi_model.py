@@ -170,6 +170,32 @@ class FmiModel(DiscreteModel):
                                            ptr(Fz)), "linearization")
         return Xn, Fz
 
+    def sensitivities(self, h, X, U, perturbed: Sequence["FmiModel"], dp, central: bool = True) -> np.ndarray:
+        """S[k] = dX[k]/dp along X (n + 1 points, inputs U[k] held over step k), S[0] = 0, in one C pass:
+        S_{k+1} = F_x S_k + F_p (F_x S_k by directional derivatives seeded with the columns of S_k, F_p by
+        differences of the RK4 increment against `perturbed`: one instance per parameter at p + dp
+        (forward), or two, at p + dp then p - dp (central)). (n + 1, nx, npar)."""
+        h, X, U, dp = (np.ascontiguousarray(a, float) for a in (h, X, U, dp))
+        npar = len(dp)
+        if len(perturbed) != (2 if central else 1) * npar:
+            raise ValueError(f"{len(perturbed)} perturbed instances for {npar} parameters ({'central' if central else 'forward'})")
+        if npar > 32:
+            raise ValueError(f"at most 32 parameters, got {npar}")
+        ctxs = (PkCtx * len(perturbed))(*(m._ctx for m in perturbed))
+        S = np.empty((len(h) + 1, self.nx, npar))
+        rc = self._lib.pk_sensitivities(ctypes.byref(self._ctx), ctxs, npar, int(bool(central)), ptr(dp), len(h),
+                                        ptr(h), ptr(X), ptr(U), ptr(S))
+        if rc:   # the base or a perturbed instance refused: all are reset, the message says which
+            where = f"sensitivities at grid index {rc - 1}"
+            msgs = [m._log.last_error() for m in perturbed if m._log.errors()]
+            for m in perturbed:
+                m._instance.reset()
+                m._initialize()
+            if self._log.errors() or not msgs:
+                raise self._fail(where)
+            raise ModelEvaluationError(f"{where} (an instance with a perturbed parameter): {msgs[-1]}")
+        return S
+
     def weighted_hessians(self, h, X, U, Lam, rel_step=None, central=False):
         rel_step = (1e-5 if central else 1e-7) if rel_step is None else rel_step
         h, X, U, Lam = (np.ascontiguousarray(a, float) for a in (h, X, U, Lam))
