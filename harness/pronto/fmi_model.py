@@ -178,7 +178,8 @@ class FmiModel(DiscreteModel):
         h, X, U, dp = (np.ascontiguousarray(a, float) for a in (h, X, U, dp))
         npar = len(dp)
         if len(perturbed) != (2 if central else 1) * npar:
-            raise ValueError(f"{len(perturbed)} perturbed instances for {npar} parameters ({'central' if central else 'forward'})")
+            kind = "central" if central else "forward"
+            raise ValueError(f"{len(perturbed)} perturbed instances for {npar} parameters ({kind})")
         if npar > 32:
             raise ValueError(f"at most 32 parameters, got {npar}")
         ctxs = (PkCtx * len(perturbed))(*(m._ctx for m in perturbed))
