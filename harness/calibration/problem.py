@@ -17,10 +17,10 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, DIFFERENCES, CaseData, CaseResponse, respond
+from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, DIFFERENCES, CaseData, CaseResponse, loaded_fmu, respond
 from harness.calibration.solver import CalibrationError, Confidence, LmResult, confidence, determined, levenberg_marquardt
 from harness.calibration.sweep import SerialExecutor, run_all
-from harness.fmi import STATE_NAMES, LoadedFmu
+from harness.fmi import STATE_NAMES
 
 DEFAULT_SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
 SIGNAL_FLOORS = {"v_x": 0.1, "v_y": 0.01, "psi_dot": 0.001, "load_front": 10.0, "load_rear": 10.0,
@@ -135,12 +135,9 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
         raise CalibrationError("no parameter to calibrate (give --parameters NAME ...)")
     if len(set(names)) != len(names):
         raise CalibrationError(f"parameters named twice: {list(names)}")
-    loaded = LoadedFmu.load(fmu)
-    try:
-        tunable = {v.name for v in loaded.model_description.modelVariables
-                   if v.causality == "parameter" and v.type == "Real"}
-    finally:
-        loaded.cleanup()
+    loaded = loaded_fmu(fmu)   # unpacked once per process, kept for the simulations
+    tunable = {v.name for v in loaded.model_description.modelVariables
+               if v.causality == "parameter" and v.type == "Real"}
     unknown = [n for n in names if n not in tunable or n in NOT_CALIBRATED]
     if unknown:
         choices = sorted(tunable - set(NOT_CALIBRATED))

@@ -100,8 +100,12 @@ def release() -> None:
     _FMU_CACHE.clear()
 
 
+def loaded_fmu(fmu: str) -> LoadedFmu:
+    """The FMU unpacked once per process (each Dask worker or pool process keeps its own; freed at exit)."""
+    return _loaded(fmu)
+
+
 def _loaded(fmu: str) -> LoadedFmu:
-    """The FMU unpacked once per process (each Dask worker or pool process keeps its own)."""
     key = os.path.abspath(fmu)
     if key not in _FMU_CACHE:
         _FMU_CACHE[key] = LoadedFmu.load(key)
@@ -121,8 +125,12 @@ def _model(fmu: LoadedFmu, parameters: Mapping[str, float], slot: int = 0):
     if model is None:
         model = FmiModel(fmu, parameters, states=STATE_NAMES, inputs=INPUT_NAMES)
         _MODEL_POOL[key] = model
-    else:
-        model.set_parameters(parameters)
+    elif model.parameters != parameters:   # the same values (a trial, then its Jacobian): no reset needed
+        try:
+            model.set_parameters(parameters)
+        except FmuError:
+            model.parameters = {}   # refused: the next use resets and initializes it again
+            raise
     return model
 
 
