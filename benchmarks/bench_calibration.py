@@ -7,7 +7,7 @@ held over each 0.01 s step), five parameters b_y/d_y front and rear and I_zz sta
 bmw320i preset, bounds 0.5-1.5 x, signals v_y, psi_dot, v_x weighted by 1 / mean |data|, cost
 J = mean squared weighted residual. Every final point is scored by the same Co-Simulation run.
 
-    .venv/bin/python benchmarks/bench_calibration.py [--no-modestpy] [--substeps 8]
+    .venv/bin/python benchmarks/bench_calibration.py [--no-modestpy] [--substeps 8] [--repeat N]
 """
 from __future__ import annotations
 
@@ -148,12 +148,26 @@ def run_modestpy(fmu, car, case, start, bounds):
             "note": "GA then SLSQP (modestpy defaults)"}
 
 
+def repeated(run, n: int) -> dict:
+    """The fastest of n runs (they end at the same point: a deterministic method), with the median time."""
+    runs = [run() for _ in range(max(1, n))]
+    best = min(runs, key=lambda r: r["time"])
+    if n > 1:
+        best["note"] += f"; fastest of {n}, median {float(np.median([r['time'] for r in runs])):.2f} s"
+        if any(not np.array_equal(r["x"], best["x"]) for r in runs):
+            best["note"] += "; NOT the same result in every repeat"
+    return best
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-modestpy", action="store_true")
     ap.add_argument("--substeps", type=int, default=8)
     ap.add_argument("--sensitivity-substeps", type=int, default=None,
                     help="RK4 steps per interval of the map the sensitivities are propagated through (default: substeps)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each method N times and report the fastest (and the median) time: the shared machine's "
+                         "load varies by 2x between runs (default 1)")
     ap.add_argument("--parameter-differences", choices=("forward", "central"), default="forward",
                     help="F_p by forward (default) or central differences of the one-step map")
     args = ap.parse_args(argv)
@@ -161,9 +175,15 @@ def main(argv=None) -> int:
     score = CsCost(fmu, car, case)
     print(f"open-loop dlc_080, {len(case.time)} samples, parameters {', '.join(NAMES)}; start factors {START_FACTORS}; "
           f"start cost {score.cost([start[n] for n in NAMES]):.6g}")
-    results = {"this harness (LM, FMU sensitivities)": run_ours(fmu, car, case, start, bounds, args.substeps,
-                                                                args.sensitivity_substeps, args.parameter_differences),
-               "scipy least_squares, FD Jacobian": run_fd(fmu, car, case, start, bounds)}
+    from harness.calibration.sensitivity import forget_trajectories
+
+    def ours():
+        forget_trajectories()   # no trial trajectory carried over from a previous repeat
+        return run_ours(fmu, car, case, start, bounds, args.substeps, args.sensitivity_substeps,
+                        args.parameter_differences)
+
+    results = {"this harness (LM, FMU sensitivities)": repeated(ours, args.repeat),
+               "scipy least_squares, FD Jacobian": repeated(lambda: run_fd(fmu, car, case, start, bounds), args.repeat)}
     if not args.no_modestpy:
         try:
             results["modestpy"] = run_modestpy(fmu, car, case, start, bounds)

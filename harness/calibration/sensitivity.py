@@ -256,6 +256,11 @@ def _trajectory_key(loaded: LoadedFmu, parameters: Mapping[str, float], case: Ca
             case.time.tobytes(), case.inputs.tobytes(), np.asarray(case.x0, float).tobytes())
 
 
+def forget_trajectories() -> None:
+    """Drops the kept trial trajectories of this process (e.g. between benchmark repeats)."""
+    _TRAJECTORIES.clear()
+
+
 def _remember(key: tuple, X: np.ndarray) -> None:
     """Keeps the trajectory of a trial without sensitivities: when the solver accepts the trial it asks for
     the Jacobian at the same parameters, which then needs no second simulation."""
