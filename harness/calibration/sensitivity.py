@@ -9,18 +9,26 @@ Forward sensitivities S_j = dx_j/dp of the discrete trajectory x_{j+1} = F(x_j, 
 
     S_{j+1} = F_x(x_j, u_j) S_j + F_p(x_j, u_j),   S_0 = 0 (the initial state is measured)
 
-- F_x is exact: the chain rule through the four RK4 stages with fmi2GetDirectionalDerivative of f with
-  respect to the states (pk_linearize), so it is the derivative of the very map that is iterated.
-- F_p is a central difference of the one-step map in p (two extra FmiModel instances per parameter, each
-  evaluated on the whole grid in one C call, pk_increment_all: the RK4 increment F - x, summed without
-  adding x, so that the difference keeps its digits instead of rounding to the size of the state). FMI
-  2.0 defines directional derivatives only with respect to states and inputs (the "known" variables),
-  not parameters, so there is nothing exact to call; a difference of one RK4 step (not of a whole
-  simulation) has truncation error O(dp^2) of a smooth function evaluated at the same point, with no
-  error that accumulates along the trajectory.
+The whole recursion is one C call (pk_sensitivities, FmiModel.sensitivities):
+- F_x S_j is exact: the chain rule through the four RK4 stages with fmi2GetDirectionalDerivative of f
+  with respect to the states, seeded by the columns of S_j (one directional derivative per parameter and
+  stage, not the full nx x (nx + nu) one-step Jacobian), so it is the derivative of the very map that is
+  iterated.
+- F_p is a difference of the one-step map in p against instances with one parameter perturbed, all
+  parameters in the same pass: forward by default (one instance per parameter, relative step ~sqrt(eps);
+  the base increment comes from the stages the tangent pass evaluates anyway), or central (two per
+  parameter, O(dp^2)). The difference is of the RK4 increment F - x, summed without adding x, so that it
+  keeps its digits instead of rounding to the size of the state. FMI 2.0 defines directional derivatives
+  only with respect to states and inputs (the "known" variables), not parameters, so there is nothing
+  exact to call; a difference of one RK4 step (not of a whole simulation) is of a smooth function at the
+  same point, with no error that accumulates along the trajectory.
+
+A trial evaluated without sensitivities keeps its trajectory (per process); the Jacobian asked next at
+the same parameters (the solver accepted the trial) reuses it instead of simulating again.
 
 Outputs y = g(x, u; p) that are not states (the axle loads) get dy/dp = g_x S + g_p: g_x exact from
-fmi2GetDirectionalDerivative of the output, g_p a central difference of g in p at the same (x, u).
+fmi2GetDirectionalDerivative of the output, g_p a central difference of g in p at the same (x, u) (always
+central: an output is not an increment, a forward difference at ~sqrt(eps) would round to its size).
 """
 from __future__ import annotations
 
