@@ -66,6 +66,7 @@ from typing import Sequence
 import numpy as np
 from scipy.interpolate import splev, splprep
 
+from harness.crosscheck import read_text
 from harness.manoeuvres import RoadPath
 
 AXES: dict[str, str] = {
@@ -136,12 +137,7 @@ def _read(file: FilePath) -> _RawCenterline:
         raise CenterlineError(file, "file not found")
     if file.is_dir():
         raise CenterlineError(file, "is a directory, not a CSV file")
-    try:
-        text = file.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise CenterlineError(file, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise CenterlineError(file, f"cannot be read ({exc.strerror})") from None
+    text = read_text(file, CenterlineError)
     lines = text.splitlines()
     expected = f"{', '.join(POINT_COLUMNS)} (and optionally {', '.join(WIDTH_COLUMNS)})"
     header_row, names = None, None

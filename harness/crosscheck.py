@@ -144,6 +144,20 @@ def parse_header(path: Path, header: Sequence[str], units: Mapping[str, str]) ->
     return names, found_units
 
 
+def read_text(path: Path, error=None, encoding: str = "utf-8-sig") -> str:
+    """A text file's contents; a missing, unreadable or non-UTF-8 file raises error(path, message)
+    (default CrossCheckError), naming the file."""
+    error = error or CrossCheckError
+    try:
+        return Path(path).read_text(encoding=encoding)
+    except FileNotFoundError:
+        raise error(path, "file not found") from None
+    except UnicodeDecodeError as exc:
+        raise error(path, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise error(path, f"cannot read the file ({exc.strerror})") from None
+
+
 def read_table(path: str | Path, required: Sequence[str], optional: Iterable[str] = (),
                units: Mapping[str, str] | None = None, allow_extra: bool = False) -> Table:
     """Reads and validates one cross-check CSV.
@@ -153,12 +167,7 @@ def read_table(path: str | Path, required: Sequence[str], optional: Iterable[str
     """
     path = Path(path)
     units = dict(BUILTIN_UNITS, **(units or {}))
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise CrossCheckError(path, "file not found") from None
-    except UnicodeDecodeError as exc:
-        raise CrossCheckError(path, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    text = read_text(path)
     rows = list(csv.reader(text.splitlines()))
     while rows and not any(c.strip() for c in rows[-1]):
         rows.pop()  # trailing blank lines

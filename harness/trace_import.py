@@ -598,14 +598,7 @@ def read_columns(path: Path, names: Sequence[str], delimiter: str = ",", header_
     """The named columns of a CSV as float arrays; every cell must be a finite number and time (if
     named) must strictly increase. Errors name the file, the column and the row (line) number."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise TraceImportError(path, "file not found") from None
-    except UnicodeDecodeError as exc:
-        raise TraceImportError(path, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise TraceImportError(path, f"cannot read the file ({exc.strerror})") from None
+    text = crosscheck.read_text(path, TraceImportError)
     lines = text.splitlines()
     while lines and not lines[-1].strip():
         lines.pop()

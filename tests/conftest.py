@@ -118,6 +118,16 @@ def raw_instance(fmu):
         inst.free()
 
 
+@pytest.fixture(scope="module")
+def sim():
+    """One Co-Simulation master for a test module (harness.cosim.CoSimulator, reset between runs)."""
+    from harness.cosim import CoSimulator
+    s = CoSimulator(LoadedFmu.load(default_fmu_path()))
+    yield s
+    s.close()
+    s.fmu.cleanup()
+
+
 @pytest.fixture(scope="session")
 def presets():
     return {name: load_preset(name) for name in PRESETS}

@@ -10,21 +10,12 @@ import fmu_compare as fc
 import numpy as np
 import pytest
 
-from harness.cosim import CoSimulator, case_grid, communication_grid, resample_inputs
+from harness.cosim import case_grid, communication_grid, resample_inputs
 from harness.crosscheck import REFERENCE_DIR, list_cases, load_cases
-from harness.fmi import DEFAULT_FMU, LoadedFmu
 from harness.fmi import replay as frk
 from harness.validation import car_for
 
 CASES = list_cases(REFERENCE_DIR)
-
-
-@pytest.fixture(scope="module")
-def sim():
-    s = CoSimulator(LoadedFmu.load(DEFAULT_FMU))
-    yield s
-    s.close()
-    s.fmu.cleanup()
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 from harness.cli import main
-from harness.cosim import CoSimulator, SlipMapping, communication_grid, run_open_loop
+from harness.cosim import SlipMapping, communication_grid, run_open_loop
 from harness.crosscheck import MODES, REFERENCE_DIR, list_cases, read_case
 from harness.fmi import DEFAULT_FMU, LoadedFmu, fmu_file_hash
 from harness.metrics import compare
@@ -39,14 +39,6 @@ CASES = list_cases(REFERENCE_DIR)
 
 def modes_for(case) -> tuple[str, ...]:
     return MODES if case.stop_time - case.start_time <= SHORT_CASE_S else ("open_loop",)
-
-
-@pytest.fixture(scope="module")
-def sim():
-    s = CoSimulator(LoadedFmu.load(DEFAULT_FMU))
-    yield s
-    s.close()
-    s.fmu.cleanup()
 
 
 _RUNS: dict[tuple[str, str], object] = {}

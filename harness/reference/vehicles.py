@@ -25,6 +25,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from harness.crosscheck import read_text
 from harness.manoeuvres import DEFAULT_CAR, ManoeuvreCar
 
 # commonroad's three passenger cars: id -> (preset name, title)
@@ -122,12 +123,7 @@ def _yaml_loader():
 
 
 def _read_mapping(path: Path) -> dict:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise VehicleFileError(path, "vehicle parameter file not found") from None
-    except UnicodeDecodeError as exc:
-        raise VehicleFileError(path, f"not UTF-8 text ({exc.reason})") from None
+    text = read_text(path, VehicleFileError, encoding="utf-8")
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(text)
