@@ -318,17 +318,123 @@ def last_corner_figures(X: np.ndarray, station: np.ndarray, offset: np.ndarray, 
     """Speed, side slip and path error in the last corner of a circuit lap and `margin` metres either
     side (the lap ends at the corner's exit, so the margin after it is on the next lap's main straight);
     `station`, `offset`: the trajectory's station (continuous over laps) and cross-track offset."""
-    lo, hi = last_corner_window(path)
-    s = np.mod(station, path.length)
-    near = (s >= lo - margin) | (s <= hi + margin - path.length)
+    return corner_figures(X, station, offset, path, v_desired, last_corner_window(path), margin, "last_corner")
+
+
+def corner_figures(X: np.ndarray, station: np.ndarray, offset: np.ndarray, path: RoadPath, v_desired: float,
+                   window: tuple[float, float], margin: float = 100.0, prefix: str = "corner") -> dict:
+    """Speed, side slip and path error within the corner `window` (stations [lo, hi] on the path, lo > hi
+    when it wraps past station 0 of a closed path) and `margin` metres either side; keys start with
+    `prefix`. `station`, `offset`: the trajectory's station (continuous over laps) and cross-track offset."""
+    lo, hi = window
+    L = path.length
+    if path.closed:
+        s = np.mod(station, L)
+        a, b = lo - margin, hi + margin + (L if hi < lo else 0.0)     # b > a, may pass L
+        near = ((s >= a) & (s <= b)) | ((s + L >= a) & (s + L <= b)) | ((s - L >= a) & (s - L <= b))
+    else:
+        s = station
+        near = (s >= lo - margin) & (s <= hi + margin)
     k = np.flatnonzero(near)
+    if k.size == 0:
+        raise ValueError(f"the trajectory never comes within {margin:g} m of the corner at stations "
+                         f"{lo:.1f}-{hi:.1f} m")
     v = speed(X)
     j = k[int(np.argmin(v[k]))]
-    return {"last_corner_stations_m": [lo, hi], "last_corner_min_speed_m_s": float(v[j]),
-            "last_corner_min_speed_station_m": float(s[j]),
-            "last_corner_speed_deficit_m_s": float(v_desired - v[j]),
-            "last_corner_max_abs_side_slip_deg": float(np.degrees(np.abs(side_slip(X[k])).max())),
-            "last_corner_max_path_error_m": float(np.abs(offset[k]).max())}
+    return {f"{prefix}_stations_m": [lo, hi], f"{prefix}_min_speed_m_s": float(v[j]),
+            f"{prefix}_min_speed_station_m": float(s[j]),
+            f"{prefix}_speed_deficit_m_s": float(v_desired - v[j]),
+            f"{prefix}_max_abs_side_slip_deg": float(np.degrees(np.abs(side_slip(X[k])).max())),
+            f"{prefix}_max_path_error_m": float(np.abs(offset[k]).max())}
+
+
+CORNER_FRACTION = 0.25   # a corner: where |kappa| >= this x its peak curvature
+
+
+def corner_window(path: RoadPath, s_peak: float | None = None, fraction: float = CORNER_FRACTION) -> tuple[float, float]:
+    """Stations [lo, hi] of the corner around station s_peak (default: the path's largest |curvature|,
+    the tightest corner): the connected stretch around it, in the sense of the bend at s_peak, where
+    |kappa| >= fraction x |kappa(s_peak)| (a user's centreline has no exactly straight stretches, so a
+    corner ends where its curvature has fallen to that fraction). On a closed path lo > hi when the
+    corner wraps past station 0."""
+    k = path.kappa
+    n = len(k)
+    i0 = int(np.argmax(np.abs(k))) if s_peak is None else int(np.clip(
+        np.searchsorted(path.s, float(path._wrap(s_peak)), side="left"), 0, n - 1))
+    peak = float(k[i0])
+    if peak == 0.0:
+        raise ValueError(f"no corner at station {float(path.s[i0]):.1f} m: the path is straight there")
+    inside = np.sign(k) * np.sign(peak) * np.abs(k) >= fraction * abs(peak)
+    if path.closed and inside.all():
+        return 0.0, float(path.length)
+    lo = hi = i0
+    for step in (-1, 1):
+        j = i0
+        for _ in range(n - 1):
+            nxt = j + step
+            if path.closed:
+                nxt %= n
+            elif not 0 <= nxt < n:
+                break
+            if not inside[nxt]:
+                break
+            j = nxt
+        if step < 0:
+            lo = j
+        else:
+            hi = j
+    return float(path.s[lo]), float(path.s[hi])
+
+
+def speed_deficit(station_a: np.ndarray, v_a: np.ndarray, station_b: np.ndarray, v_b: np.ndarray,
+                  threshold: float = 0.1, length: float | None = None) -> dict:
+    """Where run a is slower than run b by more than `threshold` [m/s], compared at the same station:
+    b's speed interpolated on a's stations (both continuous over the lap). Returns the largest deficit
+    v_b - v_a and its station, and the station ranges where it exceeds the threshold (each with its
+    largest deficit); with `length` (a closed path) the reported stations are wrapped into [0, length)."""
+    sb = np.maximum.accumulate(np.asarray(station_b, float))   # projection jitter: keep it monotone
+    d = np.interp(station_a, sb, v_b) - v_a
+    wrap = (lambda s: float(s % length)) if length else float
+    k = int(np.argmax(d))
+    ranges = []
+    idx = np.flatnonzero(d > threshold)
+    if idx.size:
+        breaks = np.flatnonzero(np.diff(idx) > 1)
+        for a, b in zip(np.concatenate([[idx[0]], idx[breaks + 1]]), np.concatenate([idx[breaks], [idx[-1]]])):
+            j = int(a) + int(np.argmax(d[a:b + 1]))
+            ranges.append({"station_start_m": wrap(station_a[a]), "station_end_m": wrap(station_a[b]),
+                           "max_deficit_m_s": float(d[j]), "station_of_max_m": wrap(station_a[j])})
+    return {"threshold_m_s": threshold, "max_deficit_m_s": float(d[k]), "station_of_max_deficit_m": wrap(station_a[k]),
+            "ranges": ranges}
+
+
+STRAIGHT_RADIUS = 500.0   # m: a straight stretch for `straightest_station` is where the radius exceeds this
+
+
+def straightest_station(path: RoadPath, radius: float = STRAIGHT_RADIUS) -> float:
+    """A default start (and finish) station for a lap of a user's circuit: the middle of its longest
+    stretch whose curvature stays below 1/radius (wrapped around station 0 on a closed path), so that
+    the lap starts and ends at steady speed on a straight; with no such stretch, the station of the
+    smallest |curvature|."""
+    straight = np.abs(path.kappa) < 1.0 / radius
+    n = len(straight)
+    if not straight.any():
+        return float(path.s[int(np.argmin(np.abs(path.kappa)))])
+    if straight.all():
+        return float(path.s[n // 2])
+    # runs of straight samples; on a closed path start the scan at a curved sample so no run is split
+    first = int(np.argmin(straight)) if path.closed else 0
+    order = (np.arange(n) + first) % n if path.closed else np.arange(n)
+    best_len, best_mid, run_start = 0, 0, None
+    for pos, i in enumerate(np.append(order, -1)):
+        on = i >= 0 and straight[i]
+        if on and run_start is None:
+            run_start = pos
+        elif not on and run_start is not None:
+            if pos - run_start > best_len:
+                best_len, best_mid = pos - run_start, order[(run_start + pos - 1) // 2]
+            run_start = None
+    return float(path.s[int(best_mid)])
 
 
 # ------------------------------------------------------------------- a circuit with a hairpin

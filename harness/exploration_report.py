@@ -64,12 +64,158 @@ def report_section(out_dir: str | Path):
                      f'{s["dt"]:g} s; desired: LT2-CAR quasi-static curves, their largest lateral accelerations '
                      + esc(", ".join(f"{k} {float(v):.2f} m/s^2" for k, v in s["desired_max_a_lat_m_s2"].items()))
                      + (f'; {esc(_weights_text(s["weights"]))}' if "weights" in s else "") + '.</p>')
+        parts += _track_parts(s)
         png = out_dir / "fig7_track.png"
+        corner = "the tightest corner" if "corner_window_m" in s else "the last corner"
         caption = ("Fig. 7 of the paper, the circuit at constant speed: the desired curves (LT2-CAR quasi-static), the "
-                   "LT-CAR and bicycle-model trajectories PRONTO finds, and their errors along the lap")
+                   f"LT-CAR and bicycle-model trajectories PRONTO finds, and their errors along the lap ({corner} "
+                   "in detail)")
     images = [(caption, compact_png(png.read_bytes()))] if png.is_file() else []
+    extra_png = [("track_overview.png", "The last continuation step's lap from above (track limits where the "
+                                        "centreline gives widths), speed and lateral acceleration along the lap with "
+                                        "the fold's a_lat (the largest steady-state lateral acceleration), and where "
+                                        "the LT-CAR is slower than the bicycle model"),
+                 ("centerline.png", "The centreline: given points, smoothed path and track edges, the LT-CAR's last "
+                                    "trajectory; curvature against station (judge the smoothing here)")]
+    images += [(cap, compact_png((out_dir / name).read_bytes())) for name, cap in extra_png
+               if "steps" not in s and (out_dir / name).is_file()]
     return Section(title=title, html="".join(parts), images=images)
 
+
+
+def _directions_text(directions) -> str:
+    """'second-order 5, first-order 2' from one step's list of search directions."""
+    counts: dict[str, int] = {}
+    for d in directions or []:
+        counts[d] = counts.get(d, 0) + 1
+    return ", ".join(f"{d} {n}" for d, n in counts.items()) or "-"
+
+
+def _track_parts(s: dict) -> list[str]:
+    """The circuit study's extra tables: centreline, track limits, where the LT-CAR is slower than the
+    bicycle model, and the iteration table of every continuation step."""
+    from harness.report import esc, table_html
+    parts = []
+    if "centerline_lines" in s:
+        parts.append('<p class="small">Centreline: ' + "<br>".join(esc(x) for x in s["centerline_lines"])
+                     + f'<br>figures of the tightest corner: stations {s["corner_window_m"][0]:.1f}-'
+                     f'{s["corner_window_m"][1]:.1f} m</p>')
+    rows = []
+    for variant in ("lt_car", "bicycle"):
+        for e in s.get(variant, []):
+            lim = e.get("track_limits")
+            if lim is None:
+                continue
+            where = "; ".join(f'{x["station_start_m"]:.0f}-{x["station_end_m"]:.0f} m ({x["side"]}, '
+                              f'{x["max_excursion_m"]:.2f} m)' for x in lim["excursions"][:6])
+            if len(lim["excursions"]) > 6:
+                where += f"; ... ({len(lim['excursions'])} in all)"
+            rows.append([variant, e["name"], "yes" if lim["within"] else "NO", _fmt(lim["min_margin_m"]),
+                         _fmt(lim["station_of_min_margin_m"], 5), where or "-"])
+    if rows:
+        parts.append(f'<h4>Track limits (car half width {_fmt(s.get("half_width_m"))} m)</h4>')
+        parts.append(table_html(["model", "step", "within the track", "smallest margin [m]", "at station [m]",
+                                 "outside at stations (side, furthest)"], rows, left=2))
+    slower = s.get("lt_car_slower")
+    if slower:
+        rows = []
+        for d in slower:
+            ranges = "; ".join(f'{r["station_start_m"]:.0f}-{r["station_end_m"]:.0f} m (max {r["max_deficit_m_s"]:.2f} '
+                               f'm/s at {r["station_of_max_m"]:.0f} m)' for r in d["ranges"][:8])
+            if len(d["ranges"]) > 8:
+                ranges += f"; ... ({len(d['ranges'])} in all)"
+            rows.append([d["name"], _fmt(d["max_deficit_m_s"]), _fmt(d["station_of_max_deficit_m"], 5), ranges or "none"])
+        parts.append(f"<h4>Where the LT-CAR is slower than the bicycle model (by more than "
+                     f"{slower[0]['threshold_m_s']:g} m/s, at the same station)</h4>")
+        parts.append(table_html(["step", "max deficit [m/s]", "at station [m]", "station ranges"], rows, left=1))
+    for variant in ("lt_car", "bicycle"):
+        rows = [[e["name"], e["iterations"], "yes" if e["converged"] else f"NO ({e.get('status')})",
+                 _directions_text(e.get("directions")), _fmt(e["final_cost"], 5), f'{e["seconds"]:.0f}']
+                for e in s.get(variant, [])]
+        if rows:
+            parts.append(f"<h4>Iterations, {esc(variant)}</h4>")
+            parts.append(table_html(["step", "iterations", "converged", "directions used", "final cost", "seconds"],
+                                    rows, left=1))
+    return parts
+
+
+def plot_track_overview(path_png: Path, path, track, results, a_lat: dict, s0: float, folds: dict,
+                        slower: list | None, half_width: float) -> None:
+    """The last continuation step: (a) the lap from above (track edges where `track` has widths, marks
+    where a trajectory leaves them), (b) speed and (c) |lateral acceleration| along the lap with the fold's
+    a_lat of each model (`folds`: variant -> fold a_lat at that speed, or None), (d) the LT-CAR's speed
+    deficit against the bicycle model (`slower`, from harness.exploration.speed_deficit).
+    `a_lat`: (variant, curve name) -> (stations, a_y) of each optimum."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from harness.centerline import track_limits
+    from harness.exploration import speed
+    styles = {"lt_car": ("g-", "LT-CAR", "tab:green"), "bicycle": ("r-.", "bicycle", "tab:red")}
+    fig, ax = plt.subplots(2, 2, figsize=(13, 10), gridspec_kw={"width_ratios": [1, 1.3]})
+    a = ax[0, 0]
+    widths = track is not None and track.has_widths
+    if widths:
+        right, left = track.edges()
+        a.plot(right[:, 1], right[:, 0], color="0.4", lw=0.7, label="track edges")
+        a.plot(left[:, 1], left[:, 0], color="0.4", lw=0.7)
+    a.plot(path.y, path.x, "b--", lw=0.6, label="centreline" if track is not None else "desired path")
+    c = None
+    for variant, steps in results.items():
+        st, lab, col = styles.get(variant, ("k-", variant, "k"))
+        s = steps[-1]
+        c = s.curve
+        X = s.result.traj.X
+        a.plot(X[:, 1], X[:, 0], st, lw=0.8, label=lab)
+        if widths:
+            lim = track_limits(track, X, half_width, s0=s0)
+            o = lim.excursion > 0
+            if o.any():
+                a.plot(X[o, 1], X[o, 0], "x", color=col, ms=4, label=f"{lab} outside the track")
+        stn, ay = a_lat[(variant, s.curve.name)]
+        ax[0, 1].plot(stn, speed(X), st, lw=0.8, label=lab)
+        ax[1, 0].plot(stn, np.abs(ay), st, lw=0.8, label=f"{lab} |a_y|")
+        fold = folds.get(variant)
+        if fold is not None:
+            ax[1, 0].axhline(fold, color=col, ls=":", lw=1.0, label=f"{lab} fold a_lat {fold:.2f} m/s^2")
+    a.set_aspect("equal", adjustable="datalim")
+    a.set_xlabel("east [m]")
+    a.set_ylabel("north [m]")
+    a.legend(fontsize=7)
+    a.set_title("(a) the lap from above" + (f" (edges; car half width {half_width:g} m)" if widths else ""))
+    if c is not None:
+        ax[0, 1].plot(c.station, np.hypot(c.xd[:, 3], c.xd[:, 4]), "b--", lw=0.7, label="desired")
+        ax[1, 0].plot(c.station, np.abs(c.extra["a_lat"]), "b--", lw=0.7, label="desired v^2 sigma")
+    ax[0, 1].set_title("(b) speed [m/s]")
+    ax[1, 0].set_title("(c) |lateral acceleration| [m/s^2] (dotted: the fold's a_lat)")
+    d = slower[-1] if slower else None
+    if d is not None and "lt_car" in results and "bicycle" in results:
+        lt = results["lt_car"][-1]
+        bic = next(b for b in results["bicycle"] if b.curve.name == d["name"])
+        st_l, _ = a_lat[("lt_car", lt.curve.name)]
+        st_b, _ = a_lat[("bicycle", bic.curve.name)]
+        sb = np.maximum.accumulate(st_b)
+        deficit = np.interp(st_l, sb, speed(bic.result.traj.X)) - speed(lt.result.traj.X)
+        ax[1, 1].plot(st_l, deficit, "k-", lw=0.8)
+        ax[1, 1].axhline(d["threshold_m_s"], color="0.5", ls=":", lw=0.8)
+        for r in d["ranges"]:
+            lo, hi = r["station_start_m"], r["station_end_m"]
+            if path.closed:
+                lo, hi = lo + path.length * (lo < s0), hi + path.length * (hi < s0)
+            ax[1, 1].axvspan(lo, hi, color="0.85")
+        ax[1, 1].set_title(f"(d) bicycle minus LT-CAR speed [m/s] at {d['name']}: max {d['max_deficit_m_s']:.2f} m/s "
+                           f"at {d['station_of_max_deficit_m']:.0f} m (shaded: > {d['threshold_m_s']:g} m/s)", fontsize=9)
+    else:
+        ax[1, 1].set_title("(d) speed deficit: needs both the LT-CAR and the bicycle model")
+    for a in (ax[0, 1], ax[1, 0], ax[1, 1]):
+        a.set_xlabel("station [m] (continuous over the lap)")
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7)
+    fig.suptitle(f"Circuit at {c.extra['v'][0]:g} m/s: LT-CAR and bicycle optima" if c is not None else "Circuit")
+    fig.tight_layout()
+    fig.savefig(path_png, dpi=90)
+    plt.close(fig)
 
 
 def plot_chicane(path: Path, model, steps) -> None:
@@ -119,7 +265,10 @@ def plot_chicane(path: Path, model, steps) -> None:
 
 
 
-def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int) -> None:
+def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int,
+               window: tuple[float, float] | None = None, corner_label: str = "last corner") -> None:
+    """Fig. 7: the last continuation step's trajectories; the corner panels show `window` (stations
+    [lo, hi] on the path, default the circuit's last corner, harness.exploration.last_corner_window)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -127,8 +276,10 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
     from harness.exploration import last_corner_window, side_slip, speed
     styles = {"lt_car": ("g-", "LT-CAR"), "bicycle": ("r-.", "bicycle")}
     c = curves[-1]
-    lo, hi = last_corner_window(path)
-    lo, hi = lo + path.length * (lo < s0), hi + path.length * (hi < s0)   # stations of this lap
+    lo, hi = last_corner_window(path) if window is None else window
+    if path.closed:
+        lo = lo + path.length * (lo < s0)                                # stations of this lap
+        hi = hi + path.length * (hi < lo)
     fig, ax = plt.subplots(3, 2, figsize=(12, 12))
     ax[0, 0].plot(path.y, path.x, "b--", lw=0.8, label="desired path")
     for variant, steps in results.items():
@@ -145,26 +296,28 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
     sel_in = np.abs(c.station - ref.curve.station[k_slow]) < 30.0
     ins = ax[0, 0].inset_axes([0.52, 0.06, 0.45, 0.45])
     ins.plot(c.xd[sel_in, 1], c.xd[sel_in, 0], "b--", lw=0.8)
-    for variant, steps in results.items():
+    for variant, steps in results.items():   # a variant whose continuation stopped early has its own grid
         X = steps[-1].result.traj.X
-        ins.plot(X[sel_in, 1], X[sel_in, 0], styles.get(variant, ("k-",))[0], lw=0.8)
+        mine = np.abs(steps[-1].curve.station - ref.curve.station[k_slow]) < 30.0
+        ins.plot(X[mine, 1], X[mine, 0], styles.get(variant, ("k-",))[0], lw=0.8)
     ins.set_aspect("equal")
     ins.set_xticks([])
     ins.set_yticks([])
-    ins.set_title("last corner, 60 m around the LT-CAR's slowest point", fontsize=6)
+    ins.set_title(f"{corner_label}, 60 m around the LT-CAR's slowest point", fontsize=6)
     sel = (c.station >= lo - 60) & (c.station <= hi + 60)
     for variant, steps in results.items():
         st, lab = styles.get(variant, ("k-", variant))
         s = steps[-1]
         X = s.result.traj.X
+        sel_s = (s.curve.station >= lo - 60) & (s.curve.station <= hi + 60)
         _, off = path.project_many(X[:, 0], X[:, 1], s0=s0)
         from harness.exploration import full_inputs
         U = full_inputs(np.vstack([s.result.traj.U, s.result.traj.U[-1:]]), s.input_names)
         ax[0, 1].plot(s.curve.station, off, st, lw=0.8, label=lab)
         ax[1, 0].plot(s.curve.station, speed(X), st, lw=0.8, label=lab)
-        ax[1, 1].plot(s.curve.station[sel], np.degrees(side_slip(X))[sel], st, lw=0.8, label=lab)
-        ax[2, 0].plot(s.curve.station[sel], np.degrees(U[sel, 0]), st, lw=0.8, label=lab)
-        ax[2, 1].plot(s.curve.station[sel], U[sel, kappa_col], st, lw=0.8, label=lab)
+        ax[1, 1].plot(s.curve.station[sel_s], np.degrees(side_slip(X))[sel_s], st, lw=0.8, label=lab)
+        ax[2, 0].plot(s.curve.station[sel_s], np.degrees(U[sel_s, 0]), st, lw=0.8, label=lab)
+        ax[2, 1].plot(s.curve.station[sel_s], U[sel_s, kappa_col], st, lw=0.8, label=lab)
         if variant == "lt_car":   # temporary optima (the paper shows 21 and 23 m/s) in the path error
             for o in steps[:-1]:
                 if o.curve.name in ("track_21", "track_23"):
@@ -179,9 +332,9 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
     ax[2, 1].plot(c.station[sel], c.ud[sel, kappa_col], "b--", lw=0.8, label="desired")
     for a in (ax[0, 1], ax[1, 0]):
         a.axvspan(lo, hi, color="0.9")
-    for a, t in zip(ax.flat[1:], ("(b) path error [m] (shaded: last corner)", "(c) speed [m/s]",
-                                  "(d) side slip [deg], last corner", "(e) steering [deg], last corner",
-                                  "(f) driven-axle longitudinal slip, last corner")):
+    for a, t in zip(ax.flat[1:], (f"(b) path error [m] (shaded: {corner_label})", "(c) speed [m/s]",
+                                  f"(d) side slip [deg], {corner_label}", f"(e) steering [deg], {corner_label}",
+                                  f"(f) driven-axle longitudinal slip, {corner_label}")):
         a.set_title(t)
         a.set_xlabel("desired station [m]")
         a.legend(fontsize=7)

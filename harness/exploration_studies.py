@@ -3,7 +3,8 @@
 chicane (Algorithm 4): the reference traces chicane_050 ... chicane_100 as desired curves (inputs 0,
 lightly weighted); errors against each step's reference. track (Algorithm 5): constant speed on a
 circuit (default the study circuit, harness.exploration.study_track_path) over a range of speeds,
-LT2-CAR quasi-static desired curves, for the LT-CAR and the bicycle model. Each study writes optimal
+LT2-CAR quasi-static desired curves, for the LT-CAR and the bicycle model; or a user's circuit from a
+centreline file (TrackStudy.centerline, harness.centerline). Each study writes optimal
 trajectories (CSV), one iteration log per continuation step, and a Fig. 6 / Fig. 7-like PNG into its
 output folder and returns a summary (the command writes it as summary.json).
 
@@ -24,6 +25,8 @@ from harness.exploration import (
     INPUTS,
     STUDY_TRACK_LAST_RADIUS,
     controlled_inputs,
+    corner_figures,
+    corner_window,
     exploration_strategy,
     full_inputs,
     last_corner_figures,
@@ -31,14 +34,18 @@ from harness.exploration import (
     quasi_static_curve,
     reference_curve,
     reference_errors,
+    speed,
+    speed_deficit,
+    straightest_station,
     study_track_path,
 )
-from harness.exploration_report import plot_chicane, plot_track
+from harness.exploration_report import plot_chicane, plot_track, plot_track_overview
 from harness.fmi import STATE_NAMES
 from harness.manoeuvres import TRACK_LAST_RADIUS, constant_speed, handling_track_path
 from harness.presets import resolve_car
 from harness.pronto.fmi_model import FmiModel
 from harness.pronto.regulator import RegulatorWeights
+from harness.centerline import track_limits
 from harness.pronto.solver import IterationRecord, ProntoOptions
 from harness.quasi_static import QuasiStaticSolver
 
@@ -57,6 +64,7 @@ CHICANE_R = {"delta": 1e-3, "kappa_driven": 1e-2, "kappa_undriven": 1.0}
 TRACK_Q = np.diag([1.0, 1.0, 0.01, 1.0, 0.01, 0.01])
 TRACK_R = {"delta": 1.0, "kappa_driven": 0.01, "kappa_undriven": 1.0}
 DEFAULT_INPUTS = {"chicane": "all", "track": "driven"}
+DEFAULT_START_STATION = 200.0   # m, on the built-in circuits' main straight
 
 
 def input_weights(weights: dict[str, float], names, driven_axle: str) -> np.ndarray:
@@ -93,7 +101,13 @@ class TrackStudy:
     dt: float = 0.05
     track: str = "study"                        # "study" or "handling"
     last_radius: float | None = None            # study circuit only (default STUDY_TRACK_LAST_RADIUS)
-    start_station: float = 200.0
+    start_station: float | None = None          # default 200 m on the built-in circuits, straightest_station
+    #                                             on a centreline (the middle of its longest straight)
+    centerline: str | Path | None = None        # a user's circuit (harness.centerline), instead of `track`
+    axes: str = "x_east_y_north"                # the centreline file's axes (harness.centerline.AXES)
+    smoothing: float | str = "auto"             # RMS distance [m] the spline may keep from the points, or "auto"
+    closed: bool | None = None                  # None: decided from the data
+    half_width: float = 0.9                     # m, the car's half width for the track limits
     variants: Sequence[str] = ("lt_car", "bicycle")
     inputs: str | None = None                   # default DEFAULT_INPUTS["track"]
     options: ProntoOptions = field(default_factory=lambda: ProntoOptions(tol=1e-7, max_iter=40))
@@ -239,7 +253,17 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
     """Algorithm 5 at constant speeds on a circuit, LT-CAR and the bicycle model; writes its files into out,
     returns the summary."""
     car = resolve_car(opts.car or "sports")
-    if opts.track == "handling":
+    track = None
+    if opts.centerline is not None:
+        from harness.centerline import load_centerline
+        if opts.last_radius is not None:
+            raise ValueError("--last-radius applies to the study circuit only, not to a --centerline")
+        if not (opts.half_width >= 0 and np.isfinite(opts.half_width)):
+            raise ValueError(f"--half-width must be >= 0 m, got {opts.half_width}")
+        track = load_centerline(opts.centerline, axes=opts.axes, closed=opts.closed, smoothing=opts.smoothing)
+        path = track.path
+        radius = track.report.min_radius_m
+    elif opts.track == "handling":
         if opts.last_radius is not None:
             raise ValueError("--last-radius applies to the study circuit only")
         radius, path = TRACK_LAST_RADIUS, handling_track_path()
@@ -248,11 +272,23 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
         path = study_track_path(radius)
     speeds = list(opts.speeds)
     variants = list(opts.variants)
-    curves = track_curves(car, path, speeds, opts.dt, opts.start_station)
+    if opts.start_station is not None:
+        s_start = float(opts.start_station)
+    elif track is None:
+        s_start = DEFAULT_START_STATION
+    else:
+        s_start = straightest_station(path) if path.closed else 0.0
+    if not path.closed and not 0.0 <= s_start < path.length:
+        raise ValueError(f"--start-station {s_start:g} m: outside the open track's stations 0-{path.length:.1f} m")
+    s_start = float(s_start % path.length) if path.closed else s_start
+    # the corner of the figures: the lap's last corner on the built-in circuits (they end in one), else
+    # the tightest corner (largest |curvature|)
+    corner = None if track is None else corner_window(path)
+    curves = track_curves(car, path, speeds, opts.dt, s_start)
     names = controlled_inputs(car.driven_axle, opts.inputs or DEFAULT_INPUTS["track"])
     summary = {"study": "circuit at constant speed (Algorithm 5)", "car": car.name, "driven_axle": car.driven_axle,
                "inputs": list(names), "fallback": opts.options.fallback, "track": path.description,
-               "track_length_m": path.length, "last_corner_radius_m": radius, "start_station_m": opts.start_station,
+               "track_length_m": path.length, "last_corner_radius_m": radius, "start_station_m": s_start,
                "speeds": speeds, "dt": opts.dt,
                "weights": weights_doc(TRACK_Q, TRACK_R, names, car.driven_axle), "all_converged": True}
     summary["desired_max_a_lat_m_s2"] = {c.name: float(np.abs(c.extra["a_lat"]).max()) for c in curves}
@@ -269,6 +305,7 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
         summary["fold_a_lat_m_s2"] = str(exc)
     R = input_weights(TRACK_R, names, car.driven_axle)
     results = {}
+    a_lat = {}
     for variant in variants:
         model = FmiModel(opts.fmu, parameters={**car.parameters, "variant": variant}, inputs=names)
         steps = _run_continuation(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), opts.options, variant,
@@ -277,13 +314,23 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
         for s in steps:
             X, U = s.result.traj.X, s.result.traj.U
             v_d = float(s.curve.extra["v"][0])
-            fig, st, off = path_figures(X, path, opts.start_station, v_d)
-            fig.update(last_corner_figures(X, st, off, path, v_d))
+            fig, st, off = path_figures(X, path, s_start, v_d)
+            if corner is None:
+                fig.update(last_corner_figures(X, st, off, path, v_d))
+            else:
+                fig.update(corner_figures(X, st, off, path, v_d, corner, prefix="corner"))
             loads = _loads(model, X, U)
-            _write_traj(out / f"optimal_{variant}_{s.curve.name}.csv", s.curve, X, U, names, loads,
-                        {"station": st, "path_error": off})
-            _write_log(out / f"iterations_{variant}_{s.curve.name}.csv", s.result)
+            ay = model.outputs(X, np.vstack([U, U[-1:]]), ["a_y"])[:, 0]
+            a_lat[(variant, s.curve.name)] = (st, ay)
+            extra = {"station": st, "path_error": off, "a_y": ay}
             e = _step_summary(s)
+            if track is not None and track.has_widths:
+                lim = track_limits(track, X, opts.half_width, s0=s_start)
+                e["track_limits"] = lim.as_dict()
+                extra["track_excursion"] = lim.excursion
+            _write_traj(out / f"optimal_{variant}_{s.curve.name}.csv", s.curve, X, U, names, loads, extra)
+            _write_log(out / f"iterations_{variant}_{s.curve.name}.csv", s.result)
+            fig["max_abs_a_y_m_s2"] = float(np.abs(ay).max())
             e["figures"] = fig
             entries.append(e)
         summary[variant] = entries
@@ -294,11 +341,52 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
         variant: {e["name"]: {"iterations": e["iterations"], "converged": e["converged"],
                               "max_path_error_m": e["figures"]["max_path_error_m"],
                               "min_speed_m_s": e["figures"]["min_speed_m_s"],
-                              "min_speed_station_m": e["figures"]["min_speed_station_m"]}
+                              "min_speed_station_m": e["figures"]["min_speed_station_m"],
+                              **({"within_track": e["track_limits"]["within"]} if "track_limits" in e else {})}
                   for e in summary[variant]} for variant in variants}}
+    if "lt_car" in results and "bicycle" in results:
+        summary["lt_car_slower"] = _slowdown(results, path, s_start)
     if opts.plot and results:
-        plot_track(out / "fig7_track.png", path, curves, results, radius, opts.start_station,
-                    INPUTS.index(f"kappa_{car.driven_axle}"))
+        plot_track(out / "fig7_track.png", path, curves, results, radius, s_start,
+                   INPUTS.index(f"kappa_{car.driven_axle}"), window=corner,
+                   corner_label="last corner" if corner is None else "tightest corner")
+        fold_last = summary["fold_a_lat_m_s2"] if isinstance(summary["fold_a_lat_m_s2"], dict) else {}
+        v_last = f"{speeds[-1]:g}"
+        plot_track_overview(out / "track_overview.png", path, track, results, a_lat, s_start,
+                            {variant: f.get(v_last) for variant, f in fold_last.items()},
+                            summary.get("lt_car_slower"), opts.half_width)
+    if track is not None:
+        from harness.centerline import plot_centerline
+        ref = results.get("lt_car") or next(iter(results.values()), None)
+        X_last = ref[-1].result.traj.X if ref else None
+        lim = (track_limits(track, X_last, opts.half_width, s0=s_start)
+               if X_last is not None and track.has_widths else None)
+        summary["centerline"] = track.report.as_dict()
+        summary["centerline_lines"] = track.report.lines()
+        summary["corner_window_m"] = list(corner)
+        summary["half_width_m"] = opts.half_width if track.has_widths else None
+        if opts.plot:
+            plot_centerline(track, out / "centerline.png", trajectory=X_last, limits=lim)
     return summary
+
+
+SLOWER_THRESHOLD = 0.1   # m/s: the LT-CAR "slower" than the bicycle model by more than this
+
+
+def _slowdown(results: dict, path, s_start: float, threshold: float = SLOWER_THRESHOLD) -> list[dict]:
+    """Per speed both models reached: where the LT-CAR is slower than the bicycle model by more than
+    threshold (speed_deficit on the stations of the lap)."""
+    bic = {s.curve.name: s for s in results["bicycle"]}
+    out = []
+    for s in results["lt_car"]:
+        b = bic.get(s.curve.name)
+        if b is None:
+            continue
+        st_l, _ = path.project_many(s.result.traj.X[:, 0], s.result.traj.X[:, 1], s0=s_start)
+        st_b, _ = path.project_many(b.result.traj.X[:, 0], b.result.traj.X[:, 1], s0=s_start)
+        d = speed_deficit(st_l, speed(s.result.traj.X), st_b, speed(b.result.traj.X), threshold,
+                          path.length if path.closed else None)
+        out.append({"name": s.curve.name, **d})
+    return out
 
 

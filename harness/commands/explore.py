@@ -26,8 +26,29 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "handling track of the reference cases as it is (default study)")
     p.add_argument("--last-radius", type=float, default=None,
                    help="track: radius of the study circuit's last corner [m] (default 50)")
-    p.add_argument("--start-station", type=float, default=200.0,
-                   help="track: where on the main straight the lap starts and ends [m] (default 200)")
+    p.add_argument("--start-station", type=float, default=None,
+                   help="track: where the lap starts and ends [m] (default 200 on the built-in circuits' main "
+                        "straight; on a --centerline the middle of its longest straight, where the radius stays "
+                        "above 500 m, or 0 on an open track)")
+    p.add_argument("--centerline", default=None, metavar="FILE.csv",
+                   help="track: a circuit of your own instead of --track: a centreline CSV with columns x_m, y_m "
+                        "and optionally w_tr_right_m, w_tr_left_m (track widths) (default none)")
+    p.add_argument("--axes", choices=("x_east_y_north", "x_north_y_east"), default="x_east_y_north",
+                   help="track: what the centreline's x_m, y_m mean: a map with x east, y north, or the FMU's "
+                        "x north, y east (default x_east_y_north)")
+    p.add_argument("--smoothing", default="auto", metavar="auto|METRES",
+                   help="track: RMS distance the centreline's smoothing spline may keep from the points [m], or "
+                        "auto: the points' own noise estimate (default auto)")
+    closure = p.add_mutually_exclusive_group()
+    closure.add_argument("--closed", dest="closed", action="store_const", const=True, default=None,
+                         help="track: the centreline is a closed circuit (default: decided from the gap between "
+                              "its last and first points)")
+    closure.add_argument("--open", dest="closed", action="store_const", const=False,
+                         help="track: the centreline is an open stretch, driven once from end to end "
+                              "(default: decided from the data)")
+    p.add_argument("--half-width", type=float, default=0.9, metavar="M",
+                   help="track: the car's half width [m] for the track limits: the car is outside when its rear "
+                        "contact point comes closer than this to an edge (default 0.9)")
     p.add_argument("--variants", default="lt_car,bicycle", help="track: model variants (default lt_car,bicycle)")
     p.add_argument("--percents", default="50,60,70,80,90,100",
                    help="chicane: continuation steps, %% of a_max (default 50,60,70,80,90,100)")
@@ -88,7 +109,23 @@ def human_summary(summary: dict) -> list[str]:
             fig = e.get("figures") or {}
             if "max_path_error_m" in fig:
                 text += f", max path error {fig['max_path_error_m']:.3g} m, min speed {fig['min_speed_m_s']:.3g} m/s"
+            lim = e.get("track_limits")
+            if lim is not None:
+                text += ", within the track" if lim["within"] else (
+                    f", LEAVES the track ({len(lim['excursions'])} place(s), furthest {lim['max_excursion_m']:.2f} m "
+                    f"at station {lim['station_of_max_excursion_m']:.0f} m)")
             lines.append(text)
+    for d in summary.get("lt_car_slower") or []:
+        where = ", ".join(f"{r['station_start_m']:.0f}-{r['station_end_m']:.0f} m" for r in d["ranges"][:5])
+        lines.append(f"  {d['name']}: LT-CAR slower than the bicycle model by up to {d['max_deficit_m_s']:.2f} m/s "
+                     f"at station {d['station_of_max_deficit_m']:.0f} m"
+                     + (f"; by more than {d['threshold_m_s']:g} m/s at {where}" if where else ""))
+    if "centerline" in summary:
+        c = summary["centerline"]
+        lines.append(f"  centreline: max |curvature| {c['max_abs_curvature_1_m']:.4f} 1/m at station "
+                     f"{c['station_of_max_curvature_m']:.1f} m; deviation from the points max {c['deviation_max_m']:.3f} m "
+                     f"(row {c['deviation_max_row']}), RMS {c['deviation_rms_m']:.3f} m; lap from station "
+                     f"{summary['start_station_m']:.1f} m")
     err = summary.get("errors_vs_100")
     labels = {"max_path_error_m": ("path", "m"), "max_v_x_error_m_s": ("v_x", "m/s"),
               "max_v_y_error_m_s": ("v_y", "m/s"), "max_psi_dot_error_rad_s": ("psi_dot", "rad/s")}
@@ -106,8 +143,9 @@ def _plan(args: argparse.Namespace, out) -> str:
         what = (f"chicane study: PRONTO on the chicane references at {args.percents.replace(',', ', ')} % of the "
                 f"lateral limit, one problem after the other (continuation)")
     else:
-        what = (f"circuit study: PRONTO at the speeds {args.speeds} (first:last:step, m/s) on the {args.track} "
-                f"circuit, models {args.variants}")
+        where = f"the centreline {args.centerline}" if args.centerline else f"the {args.track} circuit"
+        what = (f"circuit study: PRONTO at the speeds {args.speeds} (first:last:step, m/s) on {where}, "
+                f"models {args.variants}")
     what += f"; at most {args.max_iter} iterations per problem, counted below (their number is not known in advance)"
     try:
         before = float(json.loads((out / "summary.json").read_text())["wall_seconds"])
@@ -115,6 +153,18 @@ def _plan(args: argparse.Namespace, out) -> str:
         return what
     from harness.estimates import describe_seconds
     return f"{what}; {describe_seconds(before)} (the previous run into {out})"
+
+
+def _smoothing(text: str) -> float | str:
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"--smoothing {text!r}: expected auto or a distance in metres such as 0.05") from None
+    if not value >= 0:
+        raise ValueError(f"--smoothing {text!r}: must be >= 0 m")
+    return value
 
 
 def run(args: argparse.Namespace) -> int:
@@ -137,8 +187,16 @@ def run(args: argparse.Namespace) -> int:
                                  inputs=args.inputs, options=options, plot=not args.no_plot)
             summary = run_chicane_study(study, out, counter)
         else:
+            if args.centerline is not None:   # the loader's account first: the study takes minutes
+                from harness.centerline import load_centerline
+                track = load_centerline(args.centerline, axes=args.axes, closed=args.closed,
+                                        smoothing=_smoothing(args.smoothing))
+                for line in track.report.lines():
+                    print(f"  {line}", flush=True)
             study = TrackStudy(car=args.car, fmu=args.fmu, speeds=parse_speeds(args.speeds), dt=args.dt,
                                track=args.track, last_radius=args.last_radius, start_station=args.start_station,
+                               centerline=args.centerline, axes=args.axes, smoothing=_smoothing(args.smoothing),
+                               closed=args.closed, half_width=args.half_width,
                                variants=[v.strip() for v in args.variants.split(",") if v.strip()],
                                inputs=args.inputs, options=options, plot=not args.no_plot)
             summary = run_track_study(study, out, counter)
