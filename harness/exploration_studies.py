@@ -20,6 +20,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from harness.centerline import track_limits
 from harness.crosscheck import default_reference_dir, read_case
 from harness.exploration import (
     INPUTS,
@@ -45,7 +46,6 @@ from harness.manoeuvres import TRACK_LAST_RADIUS, constant_speed, handling_track
 from harness.presets import resolve_car
 from harness.pronto.fmi_model import FmiModel
 from harness.pronto.regulator import RegulatorWeights
-from harness.centerline import track_limits
 from harness.pronto.solver import IterationRecord, ProntoOptions
 from harness.quasi_static import QuasiStaticSolver
 
