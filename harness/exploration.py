@@ -387,19 +387,22 @@ def corner_window(path: RoadPath, s_peak: float | None = None, fraction: float =
 
 
 def speed_deficit(station_a: np.ndarray, v_a: np.ndarray, station_b: np.ndarray, v_b: np.ndarray,
-                  threshold: float = 0.1, length: float | None = None) -> dict:
+                  threshold: float = 0.1, length: float | None = None, gap: float = 5.0) -> dict:
     """Where run a is slower than run b by more than `threshold` [m/s], compared at the same station:
     b's speed interpolated on a's stations (both continuous over the lap). Returns the largest deficit
     v_b - v_a and its station, and the station ranges where it exceeds the threshold (each with its
-    largest deficit); with `length` (a closed path) the reported stations are wrapped into [0, length)."""
+    largest deficit; ranges less than `gap` metres apart are one range, so that a deficit oscillating
+    about the threshold is not reported in pieces); with `length` (a closed path) the reported stations
+    are wrapped into [0, length)."""
     sb = np.maximum.accumulate(np.asarray(station_b, float))   # projection jitter: keep it monotone
     d = np.interp(station_a, sb, v_b) - v_a
     wrap = (lambda s: float(s % length)) if length else float
     k = int(np.argmax(d))
     ranges = []
+    station_a = np.asarray(station_a, float)
     idx = np.flatnonzero(d > threshold)
     if idx.size:
-        breaks = np.flatnonzero(np.diff(idx) > 1)
+        breaks = np.flatnonzero((np.diff(idx) > 1) & (np.diff(station_a[idx]) >= gap))
         for a, b in zip(np.concatenate([[idx[0]], idx[breaks + 1]]), np.concatenate([idx[breaks], [idx[-1]]])):
             j = int(a) + int(np.argmax(d[a:b + 1]))
             ranges.append({"station_start_m": wrap(station_a[a]), "station_end_m": wrap(station_a[b]),

@@ -140,12 +140,15 @@ def _track_parts(s: dict) -> list[str]:
 
 
 def plot_track_overview(path_png: Path, path, track, results, a_lat: dict, s0: float, folds: dict,
-                        slower: list | None, half_width: float) -> None:
-    """The last continuation step: (a) the lap from above (track edges where `track` has widths, marks
-    where a trajectory leaves them), (b) speed and (c) |lateral acceleration| along the lap with the fold's
-    a_lat of each model (`folds`: variant -> fold a_lat at that speed, or None), (d) the LT-CAR's speed
-    deficit against the bicycle model (`slower`, from harness.exploration.speed_deficit).
-    `a_lat`: (variant, curve name) -> (stations, a_y) of each optimum."""
+                        slower: list | None, half_width: float, window: tuple[float, float],
+                        corner_label: str = "tightest corner", margin: float = 40.0) -> None:
+    """The last continuation step, over the whole lap and in the corner `window` (stations [lo, hi] on the
+    path, lo > hi when it wraps past 0; `margin` metres either side): (a) the lap and (b) the corner from
+    above (track edges where `track` has widths, marks where a trajectory leaves them); speed (c, e) and
+    |lateral acceleration| (d, f) along the station with the fold's a_lat of each model (`folds`: variant ->
+    the fold's a_lat at that speed, or None); (g, h) the bicycle model's speed minus the LT-CAR's at the same
+    station, the ranges of `slower` (harness.exploration.speed_deficit) shaded.
+    `a_lat`: (variant, curve name) -> (stations continuous over the lap, a_y) of each optimum."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -153,68 +156,104 @@ def plot_track_overview(path_png: Path, path, track, results, a_lat: dict, s0: f
     from harness.centerline import track_limits
     from harness.exploration import speed
     styles = {"lt_car": ("g-", "LT-CAR", "tab:green"), "bicycle": ("r-.", "bicycle", "tab:red")}
-    fig, ax = plt.subplots(2, 2, figsize=(13, 10), gridspec_kw={"width_ratios": [1, 1.3]})
-    a = ax[0, 0]
+    L = path.length
+    lo, hi = window
+    if path.closed:                      # the window on this lap's continuous stations
+        lo = lo + L * (lo < s0)
+        hi = hi + L * (hi < lo)
+    zlo, zhi = lo - margin, hi + margin
+
+    def zoom(st):
+        return (st >= zlo) & (st <= zhi)
+
+    fig, ax = plt.subplots(4, 2, figsize=(13, 17))
     widths = track is not None and track.has_widths
-    if widths:
-        right, left = track.edges()
-        a.plot(right[:, 1], right[:, 0], color="0.4", lw=0.7, label="track edges")
-        a.plot(left[:, 1], left[:, 0], color="0.4", lw=0.7)
-    a.plot(path.y, path.x, "b--", lw=0.6, label="centreline" if track is not None else "desired path")
-    c = None
+    sp = np.arange(zlo, zhi, max(float(path.s[1] - path.s[0]), 0.1))
+    zx, zy = path.position_at(sp)
+    for a, where in ((ax[0, 0], None), (ax[0, 1], sp)):
+        if widths:
+            right, left = track.edges()
+            if where is not None:
+                ws = np.mod(where, L) if path.closed else np.clip(where, 0, L)
+                right = np.column_stack([np.interp(ws, path.s, right[:, 0]), np.interp(ws, path.s, right[:, 1])])
+                left = np.column_stack([np.interp(ws, path.s, left[:, 0]), np.interp(ws, path.s, left[:, 1])])
+            a.plot(right[:, 1], right[:, 0], color="0.4", lw=0.7, label="track edges")
+            a.plot(left[:, 1], left[:, 0], color="0.4", lw=0.7)
+        if where is None:
+            a.plot(path.y, path.x, "b--", lw=0.6, label="centreline" if track is not None else "desired path")
+            a.plot(zy, zx, color="tab:orange", lw=3, alpha=0.4, label=corner_label)
+        else:
+            a.plot(zy, zx, "b--", lw=0.6, label="centreline" if track is not None else "desired path")
+    c, d = None, (slower[-1] if slower else None)
+    deficit = None
     for variant, steps in results.items():
-        st, lab, col = styles.get(variant, ("k-", variant, "k"))
+        sty, lab, col = styles.get(variant, ("k-", variant, "k"))
         s = steps[-1]
         c = s.curve
         X = s.result.traj.X
-        a.plot(X[:, 1], X[:, 0], st, lw=0.8, label=lab)
-        if widths:
-            lim = track_limits(track, X, half_width, s0=s0)
-            o = lim.excursion > 0
-            if o.any():
-                a.plot(X[o, 1], X[o, 0], "x", color=col, ms=4, label=f"{lab} outside the track")
         stn, ay = a_lat[(variant, s.curve.name)]
-        ax[0, 1].plot(stn, speed(X), st, lw=0.8, label=lab)
-        ax[1, 0].plot(stn, np.abs(ay), st, lw=0.8, label=f"{lab} |a_y|")
+        z = zoom(stn)
+        ax[0, 0].plot(X[:, 1], X[:, 0], sty, lw=0.8, label=lab)
+        ax[0, 1].plot(X[z, 1], X[z, 0], sty, lw=0.9, label=lab)
+        if widths:
+            o = track_limits(track, X, half_width, s0=s0).excursion > 0
+            if o.any():
+                for a, sel in ((ax[0, 0], o), (ax[0, 1], o & z)):
+                    a.plot(X[sel, 1], X[sel, 0], "x", color=col, ms=4, label=f"{lab} outside the track")
+        v = speed(X)
         fold = folds.get(variant)
-        if fold is not None:
-            ax[1, 0].axhline(fold, color=col, ls=":", lw=1.0, label=f"{lab} fold a_lat {fold:.2f} m/s^2")
-    a.set_aspect("equal", adjustable="datalim")
-    a.set_xlabel("east [m]")
-    a.set_ylabel("north [m]")
-    a.legend(fontsize=7)
-    a.set_title("(a) the lap from above" + (f" (edges; car half width {half_width:g} m)" if widths else ""))
-    if c is not None:
-        ax[0, 1].plot(c.station, np.hypot(c.xd[:, 3], c.xd[:, 4]), "b--", lw=0.7, label="desired")
-        ax[1, 0].plot(c.station, np.abs(c.extra["a_lat"]), "b--", lw=0.7, label="desired v^2 sigma")
-    ax[0, 1].set_title("(b) speed [m/s]")
-    ax[1, 0].set_title("(c) |lateral acceleration| [m/s^2] (dotted: the fold's a_lat)")
-    d = slower[-1] if slower else None
+        for a_v, a_a, sel in ((ax[1, 0], ax[1, 1], slice(None)), (ax[2, 0], ax[2, 1], z)):
+            a_v.plot(stn[sel], v[sel], sty, lw=0.8, label=lab)
+            a_a.plot(stn[sel], np.abs(ay[sel]), sty, lw=0.8, label=f"{lab} |a_y|")
+            if fold is not None:
+                a_a.axhline(fold, color=col, ls=":", lw=1.0, label=f"{lab} fold a_lat {fold:.2f} m/s^2")
     if d is not None and "lt_car" in results and "bicycle" in results:
         lt = results["lt_car"][-1]
-        bic = next(b for b in results["bicycle"] if b.curve.name == d["name"])
-        st_l, _ = a_lat[("lt_car", lt.curve.name)]
-        st_b, _ = a_lat[("bicycle", bic.curve.name)]
-        sb = np.maximum.accumulate(st_b)
-        deficit = np.interp(st_l, sb, speed(bic.result.traj.X)) - speed(lt.result.traj.X)
-        ax[1, 1].plot(st_l, deficit, "k-", lw=0.8)
-        ax[1, 1].axhline(d["threshold_m_s"], color="0.5", ls=":", lw=0.8)
-        for r in d["ranges"]:
-            lo, hi = r["station_start_m"], r["station_end_m"]
-            if path.closed:
-                lo, hi = lo + path.length * (lo < s0), hi + path.length * (hi < s0)
-            ax[1, 1].axvspan(lo, hi, color="0.85")
-        ax[1, 1].set_title(f"(d) bicycle minus LT-CAR speed [m/s] at {d['name']}: max {d['max_deficit_m_s']:.2f} m/s "
-                           f"at {d['station_of_max_deficit_m']:.0f} m (shaded: > {d['threshold_m_s']:g} m/s)", fontsize=9)
+        bic = next((b for b in results["bicycle"] if b.curve.name == d["name"]), None)
+        if bic is not None:
+            st_l, _ = a_lat[("lt_car", lt.curve.name)]
+            st_b, _ = a_lat[("bicycle", bic.curve.name)]
+            deficit = np.interp(st_l, np.maximum.accumulate(st_b), speed(bic.result.traj.X)) - speed(lt.result.traj.X)
+    if c is not None:
+        zc = zoom(c.station)
+        for a_v, a_a, sel in ((ax[1, 0], ax[1, 1], slice(None)), (ax[2, 0], ax[2, 1], zc)):
+            a_v.plot(c.station[sel], np.hypot(c.xd[sel, 3], c.xd[sel, 4]), "b--", lw=0.7, label="desired")
+            a_a.plot(c.station[sel], np.abs(c.extra["a_lat"][sel]), "b--", lw=0.7, label="desired v^2 sigma")
+    if deficit is not None:
+        for a, sel in ((ax[3, 0], slice(None)), (ax[3, 1], zoom(st_l))):
+            a.plot(st_l[sel], deficit[sel], "k-", lw=0.8)
+            a.axhline(d["threshold_m_s"], color="0.5", ls=":", lw=0.8)
+            for r in d["ranges"]:
+                r_lo, r_hi = r["station_start_m"], r["station_end_m"]
+                if path.closed:
+                    r_lo, r_hi = r_lo + L * (r_lo < s0), r_hi + L * (r_hi < s0)
+                a.axvspan(r_lo, r_hi, color="0.85")
+        text = (f"bicycle minus LT-CAR speed [m/s] at {d['name']}: max {d['max_deficit_m_s']:.2f} m/s at "
+                f"{d['station_of_max_deficit_m']:.0f} m (shaded: > {d['threshold_m_s']:g} m/s)")
     else:
-        ax[1, 1].set_title("(d) speed deficit: needs both the LT-CAR and the bicycle model")
-    for a in (ax[0, 1], ax[1, 0], ax[1, 1]):
-        a.set_xlabel("station [m] (continuous over the lap)")
+        text = "speed deficit: needs both the LT-CAR and the bicycle model at the same speed"
+    titles = {(0, 0): "(a) the lap from above" + (f" (edges; car half width {half_width:g} m)" if widths else ""),
+              (0, 1): f"(b) the {corner_label} from above", (1, 0): "(c) speed [m/s]",
+              (1, 1): "(d) |lateral acceleration| [m/s^2] (dotted: the fold's a_lat)",
+              (2, 0): f"(e) speed [m/s], {corner_label}", (2, 1): f"(f) |lateral acceleration| [m/s^2], {corner_label}",
+              (3, 0): f"(g) {text}", (3, 1): f"(h) the same, {corner_label}"}
+    for (i, j), title in titles.items():
+        a = ax[i, j]
+        a.set_title(title, fontsize=9 if i == 3 else 10)
+        if i == 0:
+            a.set_aspect("equal", adjustable="datalim")
+            a.set_xlabel("east [m]")
+            a.set_ylabel("north [m]")
+        else:
+            a.set_xlabel(f"station [m] (continuous over the lap: past {L:.0f} m, {L:.0f} m less on the track)"
+                         if path.closed else "station [m]", fontsize=8)
+            if j == 0 or i == 3:
+                a.axvspan(lo, hi, color="tab:orange", alpha=0.08)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=7)
     fig.suptitle(f"Circuit at {c.extra['v'][0]:g} m/s: LT-CAR and bicycle optima" if c is not None else "Circuit")
-    fig.tight_layout()
-    fig.savefig(path_png, dpi=90)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.98))
+    fig.savefig(path_png, dpi=80)
     plt.close(fig)
 
 

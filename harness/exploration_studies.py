@@ -31,6 +31,7 @@ from harness.exploration import (
     exploration_strategy,
     full_inputs,
     last_corner_figures,
+    last_corner_window,
     path_figures,
     quasi_static_curve,
     reference_curve,
@@ -350,11 +351,13 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
         plot_track(out / "fig7_track.png", path, curves, results, radius, s_start,
                    INPUTS.index(f"kappa_{car.driven_axle}"), window=corner,
                    corner_label="last corner" if corner is None else "tightest corner")
-        fold_last = summary["fold_a_lat_m_s2"] if isinstance(summary["fold_a_lat_m_s2"], dict) else {}
-        v_last = f"{speeds[-1]:g}"
-        plot_track_overview(out / "track_overview.png", path, track, results, a_lat, s_start,
-                            {variant: f.get(v_last) for variant, f in fold_last.items()},
-                            summary.get("lt_car_slower"), opts.half_width)
+        fold_all = summary["fold_a_lat_m_s2"] if isinstance(summary["fold_a_lat_m_s2"], dict) else {}
+        fold_last = {variant: fold_all.get(variant, {}).get(f"{float(steps[-1].curve.extra['v'][0]):g}")
+                     for variant, steps in results.items() if steps}   # at each model's last speed
+        plot_track_overview(out / "track_overview.png", path, track, results, a_lat, s_start, fold_last,
+                            summary.get("lt_car_slower"), opts.half_width,
+                            last_corner_window(path) if corner is None else corner,
+                            "last corner" if corner is None else "tightest corner")
     if track is not None:
         from harness.centerline import plot_centerline
         ref = results.get("lt_car") or next(iter(results.values()), None)

@@ -100,6 +100,10 @@ def test_speed_deficit_ranges():
     half = 3.0 * math.sqrt(math.log(5.0))                 # where the dip is 0.1 m/s deep
     assert r["station_start_m"] == pytest.approx(40 - half, abs=0.2) and r["station_end_m"] == pytest.approx(40 + half, abs=0.2)
     assert speed_deficit(st, v_b, st, v_b)["ranges"] == []
+    # two dips 3 m apart are one range (gap 5 m), two dips 30 m apart two ranges
+    for apart, n in ((3.0, 1), (30.0, 2)):
+        v2 = v_b - 0.5 * (np.exp(-((st - 40.0) / 0.5) ** 2) + np.exp(-((st - 40.0 - apart) / 0.5) ** 2))
+        assert len(speed_deficit(st, v2, st, v_b, threshold=0.1, gap=5.0)["ranges"]) == n
 
 
 def test_explore_track_centerline_end_to_end(tmp_path, capsys):

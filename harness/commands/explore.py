@@ -62,6 +62,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="where the second-order LQ problem is not positive definite: the better of the stagewise "
                         "and the first-order direction (best, default), the first-order direction, second-order "
                         "with first-order stages where needed, or inertia-corrected Newton")
+    p.add_argument("--constraints", action="store_true",
+                   help="keep every trajectory within the FMU's limits (|kappa| <= 1, the steering limit, the minimum "
+                        "speeds) by PRONTO's barrier method (harness.pronto.barrier.vehicle_constraints; default off)")
     p.add_argument("--tol", type=float, default=1e-7, help="stop when -Dg.zeta < tol (default 1e-7)")
     p.add_argument("--max-iter", type=int, default=40,
                    help="PRONTO iterations at most per continuation step (default 40)")
@@ -172,7 +175,10 @@ def run(args: argparse.Namespace) -> int:
     from harness.exploration_studies import ChicaneStudy, TrackStudy, parse_speeds, run_chicane_study, run_track_study
     from harness.pronto.solver import ProntoOptions
     from harness.report import Report
-    options = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)
+    constraints = None
+    if args.constraints:
+        from harness.pronto.barrier import vehicle_constraints as constraints
+    options = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback, constraints=constraints)
     out = output_dir(args.out)
     counter = IterationCounter()
     print(_plan(args, out), flush=True)
