@@ -130,11 +130,13 @@ def _track_parts(s: dict) -> list[str]:
         parts.append(table_html(["step", "max deficit [m/s]", "at station [m]", "station ranges"], rows, left=1))
     for variant in ("lt_car", "bicycle"):
         rows = [[e["name"], e["iterations"], "yes" if e["converged"] else f"NO ({e.get('status')})",
-                 _directions_text(e.get("directions")), _fmt(e["final_cost"], 5), f'{e["seconds"]:.0f}']
+                 _directions_text((e.get("directions") or [])[:e["iterations"]]), _fmt(e["final_cost"], 5),
+                 f'{e["seconds"]:.0f}']
                 for e in s.get(variant, [])]
         if rows:
             parts.append(f"<h4>Iterations, {esc(variant)}</h4>")
-            parts.append(table_html(["step", "iterations", "converged", "directions used", "final cost", "seconds"],
+            parts.append(table_html(["step", "iterations", "converged", "directions of the iterations", "final cost",
+                                     "seconds"],
                                     rows, left=1))
     return parts
 

@@ -146,7 +146,7 @@ def test_explore_track_centerline_end_to_end(tmp_path, capsys):
     for name in ("centerline.png", "track_overview.png", "fig7_track.png"):
         assert (out / name).stat().st_size > 10_000, name
     sec = report_section(out)
-    assert "Iterations, lt_car" in sec.html and "Track limits" in sec.html and "directions used" in sec.html
+    assert "Iterations, lt_car" in sec.html and "Track limits" in sec.html and "directions of the iterations" in sec.html
     assert "slower than the bicycle model" in sec.html and len(sec.images) == 3
 
 
