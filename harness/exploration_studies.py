@@ -243,11 +243,13 @@ def run_chicane_study(opts: ChicaneStudy, out: Path, on_iteration: IterationCall
 
 # ------------------------------------------------------------------------------------ track
 
-def track_curves(car, path, speeds, dt, s_start):
-    """The LT2-CAR quasi-static desired curves of one lap from s_start at each speed (Algorithm 5)."""
+def track_curves(car, path, speeds, dt, s_start, s_stop=None):
+    """The LT2-CAR quasi-static desired curves of one lap from s_start (to s_stop, default one lap on)
+    at each speed (Algorithm 5)."""
+    s_stop = s_start + path.length if s_stop is None else s_stop
     with QuasiStaticSolver(car, variant="lt2_car") as lt2:
-        return [quasi_static_curve(f"track_{v:g}", path, constant_speed(path, v), s_start, s_start + path.length,
-                                   dt, lt2) for v in speeds]
+        return [quasi_static_curve(f"track_{v:g}", path, constant_speed(path, v), s_start, s_stop, dt, lt2)
+                for v in speeds]
 
 
 def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback | None = None) -> dict:
@@ -259,6 +261,8 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
         from harness.centerline import load_centerline
         if opts.last_radius is not None:
             raise ValueError("--last-radius applies to the study circuit only, not to a --centerline")
+        if opts.track != "study":
+            raise ValueError(f"--track {opts.track} and --centerline: choose one circuit")
         if not (opts.half_width >= 0 and np.isfinite(opts.half_width)):
             raise ValueError(f"--half-width must be >= 0 m, got {opts.half_width}")
         track = load_centerline(opts.centerline, axes=opts.axes, closed=opts.closed, smoothing=opts.smoothing)
@@ -285,7 +289,8 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
     # the corner of the figures: the lap's last corner on the built-in circuits (they end in one), else
     # the tightest corner (largest |curvature|)
     corner = None if track is None else corner_window(path)
-    curves = track_curves(car, path, speeds, opts.dt, s_start)
+    # a closed circuit: one lap from s_start; an open track: from s_start to its end
+    curves = track_curves(car, path, speeds, opts.dt, s_start, None if path.closed else path.length)
     names = controlled_inputs(car.driven_axle, opts.inputs or DEFAULT_INPUTS["track"])
     summary = {"study": "circuit at constant speed (Algorithm 5)", "car": car.name, "driven_axle": car.driven_axle,
                "inputs": list(names), "fallback": opts.options.fallback, "track": path.description,

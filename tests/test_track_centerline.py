@@ -173,3 +173,26 @@ def test_bad_smoothing_and_half_width_exit_2(tmp_path, capsys):
     good = write_track(tmp_path / "stadium.csv", stadium_xy())
     rc = main(["explore", "track", "--centerline", str(good), "--smoothing", "lots", "--out", str(tmp_path / "o")])
     assert rc == 2 and "--smoothing 'lots'" in capsys.readouterr().err
+
+
+def test_open_centerline_is_driven_from_the_start_station_to_its_end(tmp_path):
+    """An open stretch (the stadium without its west semicircle) is driven once, from --start-station to
+    its end, not a lap past it; with one model there is no LT-CAR-vs-bicycle comparison."""
+    from harness.cli import main
+    csv_file = write_track(tmp_path / "open.csv", stadium_xy()[:37])
+    out = tmp_path / "open"
+    rc = main(["explore", "track", "--centerline", str(csv_file), "--open", "--start-station", "20", "--speeds",
+               "8:8:1", "--dt", "0.1", "--max-iter", "10", "--variants", "lt_car", "--no-plot", "--out", str(out)])
+    s = json.loads((out / "summary.json").read_text())
+    assert rc == 0 and not s["centerline"]["closed"] and s["start_station_m"] == 20.0
+    (e,) = s["lt_car"]
+    assert abs(e["grid_points"] - ((s["track_length_m"] - 20.0) / 8.0 / 0.1 + 1)) <= 1.0
+    assert e["track_limits"]["within"] and e["track_limits"]["samples_beyond_ends"] == 0
+    assert "lt_car_slower" not in s
+
+
+def test_track_and_centerline_together_are_refused(tmp_path, capsys):
+    from harness.cli import main
+    good = write_track(tmp_path / "stadium.csv", stadium_xy())
+    rc = main(["explore", "track", "--centerline", str(good), "--track", "handling", "--out", str(tmp_path / "o")])
+    assert rc == 2 and "choose one circuit" in capsys.readouterr().err
