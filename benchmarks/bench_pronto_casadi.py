@@ -30,15 +30,25 @@ import time
 import casadi as ca
 import numpy as np
 
-from harness.exploration import INPUTS, controlled_inputs, input_columns, quasi_static_curve
-from harness.exploration_studies import CHICANE_Q, CHICANE_R, REG_Q, REG_R, input_weights
+from harness.exploration import INPUTS, controlled_inputs, hairpin_circuit_path, input_columns, quasi_static_curve
+from harness.exploration_studies import (
+    CHICANE_Q,
+    CHICANE_R,
+    REG_Q,
+    REG_R,
+    TRACK_Q,
+    TRACK_R,
+    input_weights,
+    track_curves,
+)
 from harness.fmi import ModelExchangeEvaluator
 from harness.manoeuvres import chicane
 from harness.presets import resolve_car
 from harness.pronto.cost import LeastSquaresCost
 from harness.pronto.fmi_model import FmiModel
-from harness.pronto.projection import Trajectory, project
+from harness.pronto.projection import ProjectionError, Trajectory, project
 from harness.pronto.regulator import RegulatorWeights, lqr_gains
+from harness.pronto.search_direction import FALLBACKS
 from harness.pronto.solver import ProntoOptions, pronto
 from harness.quasi_static import QuasiStaticSolver
 
@@ -179,88 +189,196 @@ def solve_ipopt(f, cost: LeastSquaresCost, x0, init: Trajectory, tol: float, u_l
     return Xo, Uo, float(sol["f"]), t_build, t_solve, st["iter_count"], st["return_status"]
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--desired", choices=("quasi-static", "reference"), default="quasi-static",
-                    help="desired curve: the quasi-static curve of the chicane path and speed profile (sports car, "
-                         "inputs driven), or the explore study's: the chicane reference trace (its car, all inputs, "
-                         "the explore command's chicane weights, the reference's 50 Hz grid)")
-    ap.add_argument("--car", default=None, help="default: sports (quasi-static), the reference's car (reference)")
-    ap.add_argument("--percent", type=int, default=100)
-    ap.add_argument("--dt", type=float, default=0.02, help="grid step of the quasi-static curve [s]")
-    ap.add_argument("--inputs", choices=("driven", "all"), default=None,
-                    help="default: driven (quasi-static), all (reference)")
-    ap.add_argument("--fallback", choices=("best", "first-order", "stagewise", "shift"), default="best",
-                    help="PRONTO where the second-order LQ problem is not positive definite")
-    ap.add_argument("--tol", type=float, default=1e-8, help="PRONTO: -Dg.zeta tolerance; IPOPT: its tol")
-    ap.add_argument("--max-iter", type=int, default=100, help="PRONTO's iteration limit")
-    args = ap.parse_args(argv)
-    case = None
-    if args.desired == "reference":
+# ------------------------------------------------------------- where PRONTO's time goes
+class Profile:
+    """Wall time spent inside PRONTO's parts during one run, by wrapping them (model methods on the
+    instance, the LQ sweeps in harness.pronto.lq, the regulator design and the line search in the solver's
+    namespace); restored on exit. 'projections' are counted inside the line search too."""
+
+    PARTS = ("linearize", "weighted_hessians", "projections", "LQ sweeps", "regulator", "line search")
+
+    def __init__(self, model: FmiModel) -> None:
+        self.model = model
+        self.seconds = dict.fromkeys(self.PARTS, 0.0)
+        self.calls = dict.fromkeys(self.PARTS, 0)
+        self._undo: list = []
+
+    def _wrap(self, owner, name: str, part: str, instance: bool = False) -> None:
+        fn = getattr(owner, name)
+
+        def timed(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **kw)
+            finally:
+                self.seconds[part] += time.perf_counter() - t0
+                self.calls[part] += 1
+        setattr(owner, name, timed)
+        self._undo.append((owner, name, None if instance else fn, instance))
+
+    def __enter__(self) -> "Profile":
+        from harness.pronto import lq, solver
+        self._wrap(self.model, "linearize", "linearize", instance=True)
+        self._wrap(self.model, "weighted_hessians", "weighted_hessians", instance=True)
+        self._wrap(self.model, "project", "projections", instance=True)
+        self._wrap(self.model, "project_constrained", "projections", instance=True)
+        for name in ("backward", "forward", "costate"):
+            self._wrap(lq, name, "LQ sweeps")
+        self._wrap(solver, "lqr_gains", "regulator")
+        self._wrap(solver, "armijo", "line search")
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for owner, name, fn, instance in reversed(self._undo):
+            if instance:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, fn)
+
+    def lines(self, total: float) -> str:
+        s = self.seconds
+        rest = total - (s["linearize"] + s["weighted_hessians"] + s["LQ sweeps"] + s["regulator"] + s["line search"])
+        parts = [f"{k} {v:.3f} s ({100 * v / total:.1f} %, {self.calls[k]} calls)" for k, v in s.items()]
+        return "; ".join(parts) + f"; rest (Python, cost, other projections) {rest:.3f} s ({100 * rest / total:.1f} %)"
+
+
+# ------------------------------------------------------------- the problems
+PROBLEMS = ("chicane", "reference", "hairpin")
+HAIRPIN_SPEED = 10.7     # m/s: desired peak a_lat 11.45 m/s^2, ~1.04 x the LT-CAR fold's (docs/pronto.md)
+HAIRPIN_START = 30.0     # m: the tire-limit benchmark's start station
+
+
+def build_problem(which: str, args):
+    """(car, names, curve, Q, R, description) of one problem."""
+    if which == "reference":
         from harness.crosscheck import REFERENCE_DIR, read_case
+        from harness.exploration import reference_curve
         case = read_case(REFERENCE_DIR / f"chicane_{args.percent:03d}")
-    car = resolve_car(args.car or (case.thresholds.car if case is not None else "sports"))
-    f_full = casadi_dynamics(car.parameters)
-    ef, ej = check_against_fmu(f_full, car.parameters)
-    print(f"CasADi model vs FMU at 2000 random points: max relative error f {ef:.2e}, Jacobian {ej:.2e}")
-    if ef > 1e-10 or ej > 1e-8:
-        print("the CasADi copy does not match the FMU: stopping")
-        return 1
-    names = controlled_inputs(car.driven_axle, args.inputs or ("all" if case is not None else "driven"))
-    f = restricted(f_full, names)
-    if case is None:
+        car = resolve_car(args.car or case.thresholds.car)
+        names = controlled_inputs(car.driven_axle, args.inputs or "all")
+        curve = reference_curve(case)
+        return car, names, curve, CHICANE_Q, input_weights(CHICANE_R, names, car.driven_axle), \
+            f"{case.name} reference trace, car {car.name}"
+    car = resolve_car(args.car or "sports")
+    names = controlled_inputs(car.driven_axle, args.inputs or "driven")
+    if which == "chicane":
         man = chicane(args.percent)
         with QuasiStaticSolver(car) as qs, QuasiStaticSolver(car, variant="lt2_car") as lt2:
             curve = quasi_static_curve(man.name, man.path, man.speed, man.s_start, man.s_stop, args.dt, qs, lt2)
-        what = (f"{man.name} quasi-static curve, {int(curve.lt2_fallback.sum())} points beyond the fold (LT2-CAR)")
-    else:
-        from harness.exploration import reference_curve
-        curve = reference_curve(case)
-        what = f"{case.name} reference trace, car {car.name}"
-    Qc, R = CHICANE_Q, input_weights(CHICANE_R, names, car.driven_axle)
-    reg = RegulatorWeights(REG_Q, input_weights(REG_R, names, car.driven_axle))
+        return car, names, curve, CHICANE_Q, input_weights(CHICANE_R, names, car.driven_axle), \
+            f"{man.name} quasi-static curve, {int(curve.lt2_fallback.sum())} points beyond the fold (LT2-CAR)"
+    path = hairpin_circuit_path()
+    v = args.hairpin_speed
+    curve = track_curves(car, path, [v], args.hairpin_dt, HAIRPIN_START)[0]
+    with QuasiStaticSolver(car, variant="lt_car") as qs:
+        fold = qs.fold_a_lat(v)
+    peak = float(np.abs(curve.extra["a_lat"]).max())
+    return car, names, curve, TRACK_Q, input_weights(TRACK_R, names, car.driven_axle), \
+        (f"hairpin circuit lap ({path.length:.0f} m) at {v:g} m/s, LT2-CAR quasi-static curve, desired peak a_lat "
+         f"{peak:.2f} m/s^2 = {peak / fold:.3f} x the LT-CAR fold's {fold:.2f}, car {car.name}")
+
+
+def run_problem(which: str, args) -> dict:
+    car, names, curve, Qc, R, what = build_problem(which, args)
+    f_full = casadi_dynamics(car.parameters)
+    ef, ej = check_against_fmu(f_full, car.parameters)
+    print(f"[{which}] CasADi model vs FMU at 2000 random points: max relative error f {ef:.2e}, Jacobian {ej:.2e}")
+    if ef > 1e-10 or ej > 1e-8:
+        raise SystemExit("the CasADi copy does not match the FMU: stopping")
+    f = restricted(f_full, names)
+    reg = RegulatorWeights(REG_Q, input_weights(REG_R, names, car.driven_axle)).validated(6, len(names))
     ud = curve.ud[:, input_columns(names)]
     cost = LeastSquaresCost(curve.t, curve.xd, ud, Qc, R, Qc)
     model = FmiModel(parameters=car.parameters, inputs=names)
+    exact = model._ctx.get_second_dir_der is not None
     n = len(cost.h)
-    print(f"problem: {what}, {n + 1} grid points, dt {cost.h[0]:.4g} s, T {curve.t[-1]:.2f} s; inputs "
+    print(f"[{which}] problem: {what}, {n + 1} grid points, dt {cost.h[0]:.4g} s, T {curve.t[-1]:.2f} s; inputs "
           f"{', '.join(names)} ({', '.join(k for k in INPUTS if k not in names) or 'none'} held at 0); "
-          f"R diag {np.diag(R).tolist()}")
+          f"R diag {np.diag(R).tolist()}; second derivatives {'exact (FMU)' if exact else 'differences'}")
     # the shared initial trajectory: xi_0 = P(xi_d)
     desired = Trajectory(curve.xd, ud[:-1])
+    # (at the tire limit the stiff regulator spins the car: its Q scaled down as PRONTO's first projection does)
+    opts = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)
     _, Fz = model.linearize(cost.h, desired.X[:-1], desired.U)
-    xi0 = project(model, cost.h, curve.x0, desired, lqr_gains(Fz, cost.h, reg))
+    for scale in opts.initial_regulator_scales:
+        try:
+            xi0 = project(model, cost.h, curve.x0, desired,
+                          lqr_gains(Fz, cost.h, RegulatorWeights(scale * reg.Q, reg.R, scale * reg.P1)))
+            break
+        except ProjectionError:
+            if scale == opts.initial_regulator_scales[-1]:
+                raise
+    print(f"[{which}] xi_0 = P(xi_d) with the regulator's Q x {scale:g}")
     g_init = cost.value(xi0.X, xi0.U)
-
-    t0 = time.perf_counter()
-    res = pronto(model, cost, curve.x0, xi0, reg, ProntoOptions(tol=args.tol, max_iter=args.max_iter,
-                                                               fallback=args.fallback))
-    t_pronto = time.perf_counter() - t0
+    with Profile(model) as prof:
+        t0 = time.perf_counter()
+        res = pronto(model, cost, curve.x0, xi0, reg, opts)
+        t_pronto = time.perf_counter() - t0
     u_lo, u_hi = model.bounds[0][6:], model.bounds[1][6:]
     Xi, Ui, J_ipopt, t_build, t_ipopt, it_ipopt, status = solve_ipopt(f, cost, curve.x0, xi0, args.tol, u_lo, u_hi)
     # IPOPT's optimum evaluated with the same discrete cost and checked against the FMU's RK4 map
     g_ipopt = cost.value(Xi, Ui)
     defect = float(np.abs(model.step_all(cost.h, Xi[:-1], Ui) - Xi[1:]).max())
-    # PRONTO's cost after each iteration and the time it took to get there
     # (log[k + 1].cost is the cost after iteration k, reached after the seconds of records 0..k)
     elapsed = np.cumsum([r.seconds for r in res.log])
     within = [k for k in range(len(res.log) - 1) if res.log[k + 1].cost <= 1.01 * g_ipopt]
     t_within = float(elapsed[within[0]]) if within else float("nan")
-    print(f"initial cost g(xi_0)          {g_init:.10g}")
-    print(f"PRONTO  cost {res.cost:.10g}  iterations {res.iterations}  {res.status}  wall {t_pronto:.3f} s  "
-          f"(-Dg.zeta last {-res.log[-1].dg_zeta:.2e}; full steps {sum(r.step == 1.0 for r in res.log)}; "
-          f"first-order fallbacks {sum(r.direction == 'first-order' for r in res.log)}; shifted "
-          f"{sum(r.direction == 'second-order-shifted' for r in res.log)})")
+    kinds = {}
+    for r in res.log:
+        if r.step > 0:
+            kinds[r.direction] = kinds.get(r.direction, 0) + 1
     active = int(np.sum((Ui <= u_lo + 1e-9) | (Ui >= u_hi - 1e-9)))
-    print(f"IPOPT   cost {g_ipopt:.10g}  iterations {it_ipopt}  {status}  wall {t_ipopt:.3f} s solve "
+    print(f"[{which}] initial cost g(xi_0) {g_init:.10g}")
+    print(f"[{which}] PRONTO  cost {res.cost:.10g}  iterations {res.iterations}  {res.status}  wall {t_pronto:.3f} s "
+          f"(fallback {args.fallback}; -Dg.zeta last {-res.log[-1].dg_zeta:.2e}; full steps "
+          f"{sum(r.step == 1.0 for r in res.log)}; directions {kinds})")
+    print(f"[{which}] IPOPT   cost {g_ipopt:.10g}  iterations {it_ipopt}  {status}  wall {t_ipopt:.3f} s solve "
           f"+ {t_build:.3f} s build  (its objective {J_ipopt:.10g}; FMU RK4 defect of its optimum {defect:.2e}; "
           f"{active} input bounds active)")
-    print(f"cost ratio PRONTO/IPOPT {res.cost / g_ipopt:.6f}   time ratio IPOPT solve / PRONTO "
-          f"{t_ipopt / t_pronto:.3f}  (with build {(t_ipopt + t_build) / t_pronto:.3f})")
-    print(f"PRONTO within 1 % of IPOPT's cost after {within[0] + 1 if within else '-'} iterations, "
-          f"{t_within:.3f} s (IPOPT solve / that: {t_ipopt / t_within:.3f})")
-    print("log:", [(r.iteration, f"{r.cost:.6g}", f"{r.dg_zeta:.2e}", round(r.step, 3), r.direction[:1]) for r in res.log])
+    print(f"[{which}] PRONTO time by part: {prof.lines(t_pronto)}")
+    print(f"[{which}] PRONTO within 1 % of IPOPT's cost after {within[0] + 1 if within else '-'} iterations, "
+          f"{t_within:.3f} s")
+    print(f"[{which}] log: " + str([(r.iteration, f"{r.cost:.6g}", f"{r.dg_zeta:.2e}", round(r.step, 3), r.direction)
+                                     for r in res.log]))
     model.close()
+    share = prof.seconds["weighted_hessians"] / t_pronto
+    row = {"problem": which, "t_pronto": t_pronto, "t_ipopt": t_ipopt, "t_build": t_build, "it_pronto": res.iterations,
+           "it_ipopt": it_ipopt, "cost_pronto": res.cost, "cost_ipopt": g_ipopt, "share": share,
+           "converged": res.converged, "ipopt_status": status}
+    print(f"[{which}] RESULT wall PRONTO {t_pronto:.2f} s / IPOPT {t_ipopt:.2f} s (+{t_build:.2f} s build): "
+          f"IPOPT/PRONTO {t_ipopt / t_pronto:.2f}x; iterations PRONTO {res.iterations} / IPOPT {it_ipopt}; "
+          f"cost ratio PRONTO/IPOPT {res.cost / g_ipopt:.6f}; second derivatives {100 * share:.1f} % of "
+          f"PRONTO's time ({prof.seconds['weighted_hessians'] / max(1, prof.calls['weighted_hessians']) * 1e3:.1f} ms "
+          f"a call, {prof.calls['weighted_hessians']} calls)", flush=True)
+    return row
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--problem", choices=PROBLEMS + ("all",), default="all",
+                    help="chicane: the quasi-static curve of the chicane path and speed profile (sports car, inputs "
+                         "driven); reference: the explore study's chicane reference trace (its car, all inputs, the "
+                         "reference's 50 Hz grid); hairpin: a lap of the hairpin circuit at --hairpin-speed (LT2-CAR "
+                         "quasi-static curve, the track study's weights); all: the three, one run each")
+    ap.add_argument("--car", default=None, help="default: sports (chicane, hairpin), the reference's car (reference)")
+    ap.add_argument("--percent", type=int, default=100)
+    ap.add_argument("--dt", type=float, default=0.02, help="grid step of the chicane quasi-static curve [s]")
+    ap.add_argument("--hairpin-speed", type=float, default=HAIRPIN_SPEED, help="constant speed of the hairpin lap [m/s]")
+    ap.add_argument("--hairpin-dt", type=float, default=0.05, help="grid step of the hairpin lap [s]")
+    ap.add_argument("--inputs", choices=("driven", "all"), default=None,
+                    help="default: driven (chicane, hairpin), all (reference)")
+    ap.add_argument("--fallback", choices=FALLBACKS, default="best",
+                    help="PRONTO where the second-order LQ problem is not positive definite")
+    ap.add_argument("--tol", type=float, default=1e-8, help="PRONTO: -Dg.zeta tolerance; IPOPT: its tol")
+    ap.add_argument("--max-iter", type=int, default=100, help="PRONTO's iteration limit")
+    args = ap.parse_args(argv)
+    rows = [run_problem(p, args) for p in (PROBLEMS if args.problem == "all" else (args.problem,))]
+    print("summary (wall PRONTO / IPOPT solve, IPOPT/PRONTO, iterations PRONTO / IPOPT, cost ratio PRONTO/IPOPT, "
+          "second-derivative share of PRONTO's time):")
+    for r in rows:
+        print(f"  {r['problem']:9s} {r['t_pronto']:7.2f} s / {r['t_ipopt']:7.2f} s  {r['t_ipopt'] / r['t_pronto']:5.2f}x  "
+              f"it {r['it_pronto']:3d} / {r['it_ipopt']:3d}  cost ratio {r['cost_pronto'] / r['cost_ipopt']:.6f}  "
+              f"d2 {100 * r['share']:4.1f} %  {'converged' if r['converged'] else 'NOT converged'} / {r['ipopt_status']}")
     return 0
 
 
