@@ -1,26 +1,34 @@
-"""PRONTO against CasADi + IPOPT on the same least-squares trajectory problem.
+"""PRONTO against CasADi + IPOPT on the same least-squares trajectory problems, one run each.
 
-Problem: the LT-CAR (sports car) on the chicane path of harness.manoeuvres at the 100 % speed profile,
-desired curve the quasi-static curve (LT-CAR equilibria, LT2-CAR beyond the fold), grid dt = 0.02 s,
-the explore command's chicane weights (Q over the states, R 1e-3 steering, 1e-2 driven-axle slip,
-1 the other axle's slip, P1 = Q; harness/exploration_studies.py), x(0) = desired
-x(0), inputs u = (delta, kappa) with kappa the driven axle's slip as in the paper (`--inputs all`: both
-slips free). Both solvers get the same discrete problem (RK4 with held inputs, trapezoidal state cost,
-rectangle input cost) and the same initial trajectory xi_0 = P(xi_d) (PRONTO's projection of the
-desired curve, a trajectory of the FMU). IPOPT: multiple shooting, exact Hessian (CasADi AD), MUMPS,
-the inputs bounded by the FMU's ranges (|kappa| <= 1: outside, the FMU refuses to evaluate, so PRONTO's
-projections never go there). `--desired reference`: the explore chicane study's problem instead (the
-100 % chicane reference trace as desired curve, its car, all three inputs, the reference's grid).
+Problems (`--problem`, default all three):
+- chicane: the LT-CAR (sports car) on the chicane path of harness.manoeuvres at the 100 % speed profile,
+  desired curve the quasi-static curve (LT-CAR equilibria, LT2-CAR beyond the fold), grid dt = 0.02 s,
+  the explore command's chicane weights (harness/exploration_studies.py), inputs u = (delta, kappa) with
+  kappa the driven axle's slip as in the paper (`--inputs all`: both slips free);
+- reference: the explore chicane study's problem (the 100 % chicane reference trace as desired curve,
+  its car, all three inputs, the reference's grid);
+- hairpin: one lap of harness.exploration.hairpin_circuit_path() from station 30 m at a constant
+  10.7 m/s (`--hairpin-speed`; desired peak a_lat 1.04 x the LT-CAR fold's), the LT2-CAR quasi-static
+  desired curve, dt 0.05 s and the track study's weights, as benchmarks/bench_pronto_tire_limit.py.
 
-Reported, in one run: both final costs (IPOPT's optimum re-evaluated with the same discrete cost, and
-its RK4 defect through the FMU), both wall times (IPOPT's solve and its NLP build separately), their
-ratios, and the time PRONTO needs to come within 1 % of IPOPT's cost.
+Both solvers get the same discrete problem (RK4 with held inputs, trapezoidal state cost, rectangle input
+cost), the same tolerance number (`--tol`: PRONTO's -Dg.zeta, IPOPT's tol) and the same initial
+trajectory xi_0 = P(xi_d) (PRONTO's projection of the desired curve, a trajectory of the FMU; at the tire
+limit with the regulator's Q scaled down as PRONTO's own first projection does). IPOPT: multiple
+shooting, exact Hessian (CasADi AD), MUMPS, the inputs bounded by the FMU's ranges (|kappa| <= 1:
+outside, the FMU refuses to evaluate). PRONTO: FmiModel (exact second derivatives from the FMU where it
+exports them), `--fallback` (default lm).
+
+Reported per problem: both final costs (IPOPT's optimum re-evaluated with the same discrete cost, and
+its RK4 defect through the FMU), wall times (IPOPT's solve and its NLP build separately) and their ratio,
+iterations, the cost ratio, PRONTO's time by part (linearizations, second derivatives, projections, LQ
+sweeps, regulator design, line search) and the second derivatives' share of it; then a summary.
 
 The CasADi copy of the model equations below exists for this benchmark only; it is first checked
 against the FMU's derivatives and Jacobians at many random points (the FMU stays the implementation).
 
-    .venv/bin/python benchmarks/bench_pronto_casadi.py [--desired quasi-static|reference] [--dt 0.02]
-                                                   [--percent 100] [--inputs driven|all]
+    .venv/bin/python benchmarks/bench_pronto_casadi.py [--problem chicane|reference|hairpin|all]
+        [--fallback lm] [--tol 1e-8] [--hairpin-speed 10.7] [--dt 0.02] [--percent 100] [--inputs driven|all]
 """
 from __future__ import annotations
 
@@ -367,8 +375,10 @@ def main(argv=None) -> int:
     ap.add_argument("--hairpin-dt", type=float, default=0.05, help="grid step of the hairpin lap [s]")
     ap.add_argument("--inputs", choices=("driven", "all"), default=None,
                     help="default: driven (chicane, hairpin), all (reference)")
-    ap.add_argument("--fallback", choices=FALLBACKS, default="best",
-                    help="PRONTO where the second-order LQ problem is not positive definite")
+    ap.add_argument("--fallback", choices=FALLBACKS, default="lm",
+                    help="PRONTO where the second-order LQ problem is not positive definite (default lm: the "
+                         "fastest on the chicane and the lowest cost on the hairpin lap in trials of best, lm, "
+                         "lm-best; docs/pronto.md)")
     ap.add_argument("--tol", type=float, default=1e-8, help="PRONTO: -Dg.zeta tolerance; IPOPT: its tol")
     ap.add_argument("--max-iter", type=int, default=100, help="PRONTO's iteration limit")
     args = ap.parse_args(argv)
