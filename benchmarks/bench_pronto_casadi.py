@@ -250,6 +250,37 @@ class Profile:
         return "; ".join(parts) + f"; rest (Python, cost, other projections) {rest:.3f} s ({100 * rest / total:.1f} %)"
 
 
+def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profile, reps: int = 3) -> tuple[float, str]:
+    """The time PRONTO's run spent on second derivatives. Where FmiModel linearizes through the FMU's
+    second-order entry point (keeping f'' for weighted_hessians), a linearization includes them: its extra
+    time over the first-order kernel's, measured here at the final trajectory (best of reps), is counted
+    for every linearization of the run, plus the time inside weighted_hessians."""
+    n = len(h)
+    t_wh = prof.seconds["weighted_hessians"]
+    if not model._stage_size:
+        return t_wh, "inside weighted_hessians"
+
+    def best(fn) -> float:
+        out = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t0)
+        return min(out)
+    X, U = traj.X[:n], traj.U
+    t_fused = best(lambda: model.linearize(h, X, U))
+    size, model._stage_size = model._stage_size, 0
+    try:
+        t_plain = best(lambda: model.linearize(h, X, U))
+    finally:
+        model._stage_size = size
+    extra = max(0.0, t_fused - t_plain)
+    return t_wh + prof.calls["linearize"] * extra, (
+        f"weighted_hessians {t_wh:.3f} s in {prof.calls['weighted_hessians']} calls + {prof.calls['linearize']} "
+        f"linearizations x {1e3 * extra:.1f} ms, the second-order linearization's {1e3 * t_fused:.1f} ms less the "
+        f"first-order kernel's {1e3 * t_plain:.1f} ms")
+
+
 # ------------------------------------------------------------- the problems
 PROBLEMS = ("chicane", "reference", "hairpin")
 HAIRPIN_SPEED = 10.7     # m/s: desired peak a_lat 11.45 m/s^2, ~1.04 x the LT-CAR fold's (docs/pronto.md)
@@ -322,6 +353,7 @@ def run_problem(which: str, args) -> dict:
         t0 = time.perf_counter()
         res = pronto(model, cost, curve.x0, xi0, reg, opts)
         t_pronto = time.perf_counter() - t0
+    d2_seconds, d2_how = second_derivative_seconds(model, cost.h, res.traj, prof)
     u_lo, u_hi = model.bounds[0][6:], model.bounds[1][6:]
     Xi, Ui, J_ipopt, t_build, t_ipopt, it_ipopt, status = solve_ipopt(f, cost, curve.x0, xi0, args.tol, u_lo, u_hi)
     # IPOPT's optimum evaluated with the same discrete cost and checked against the FMU's RK4 map
@@ -349,15 +381,14 @@ def run_problem(which: str, args) -> dict:
     print(f"[{which}] log: " + str([(r.iteration, f"{r.cost:.6g}", f"{r.dg_zeta:.2e}", round(r.step, 3), r.direction)
                                      for r in res.log]))
     model.close()
-    share = prof.seconds["weighted_hessians"] / t_pronto
+    share = d2_seconds / t_pronto
     row = {"problem": which, "t_pronto": t_pronto, "t_ipopt": t_ipopt, "t_build": t_build, "it_pronto": res.iterations,
            "it_ipopt": it_ipopt, "cost_pronto": res.cost, "cost_ipopt": g_ipopt, "share": share,
            "converged": res.converged, "ipopt_status": status}
     print(f"[{which}] RESULT wall PRONTO {t_pronto:.2f} s / IPOPT {t_ipopt:.2f} s (+{t_build:.2f} s build): "
           f"IPOPT/PRONTO {t_ipopt / t_pronto:.2f}x; iterations PRONTO {res.iterations} / IPOPT {it_ipopt}; "
           f"cost ratio PRONTO/IPOPT {res.cost / g_ipopt:.6f}; second derivatives {100 * share:.1f} % of "
-          f"PRONTO's time ({prof.seconds['weighted_hessians'] / max(1, prof.calls['weighted_hessians']) * 1e3:.1f} ms "
-          f"a call, {prof.calls['weighted_hessians']} calls)", flush=True)
+          f"PRONTO's time ({d2_seconds:.3f} s: {d2_how})", flush=True)
     return row
 
 

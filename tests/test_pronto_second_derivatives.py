@@ -81,3 +81,40 @@ def test_exact_weighted_hessians_refuse_bad_points_with_the_fmu_message():
         assert np.isfinite(m.weighted_hessians(h, X, U, lam)).all()
     finally:
         m.close()
+
+
+@needs_fmu
+@pytest.mark.parametrize("inputs", [None, ("delta", "kappa_rear")])
+def test_linearize_through_the_stages_equals_the_first_order_kernel_and_feeds_the_exact_hessians(inputs):
+    """linearize via the second-order entry point (kept stage derivatives) gives the first-order kernel's
+    F and Fz, and weighted_hessians at its points the exact second derivatives without new FMU calls;
+    at other points, or after new parameters, the kept derivatives are not used."""
+    from harness.pronto.fmi_model import FmiModel
+    params = resolve_car("sports").parameters
+    fused = FmiModel(parameters=params, inputs=inputs)
+    plain = FmiModel(parameters=params, inputs=inputs, reuse_stage_derivatives=False)
+    try:
+        assert fused._stage_size > 0 and plain._stage_size == 0
+        h, X, U, lam = _grid(np.random.default_rng(5), 8)
+        U = U[:, : fused.nu]
+        Xa, Fa = fused.linearize(h, X, U)
+        Xb, Fb = plain.linearize(h, X, U)
+        assert np.allclose(Xa, Xb, rtol=1e-14, atol=1e-13)
+        assert np.abs(Fa - Fb).max() < 1e-13 * np.abs(Fb).max()
+        Ha = fused.weighted_hessians(h, X, U, lam)                  # from the kept stage derivatives
+        Hb = plain.weighted_hessians(h, X, U, lam)                  # the FMU evaluated again
+        assert np.abs(Hb).max() > 1e-3
+        assert np.array_equal(Ha, Hb)
+        X2 = X.copy()
+        X2[3, 3] += 1.0                                              # other points: evaluated anew
+        assert np.array_equal(fused.weighted_hessians(h, X2, U, lam), plain.weighted_hessians(h, X2, U, lam))
+        fused.linearize(h, X, U)
+        other = {**params, "m": 1.3 * params["m"]}
+        fused.set_parameters(other)
+        plain.set_parameters(other)
+        H_other = plain.weighted_hessians(h, X, U, lam)
+        assert not np.allclose(H_other, Hb)
+        assert np.array_equal(fused.weighted_hessians(h, X, U, lam), H_other)
+    finally:
+        fused.close()
+        plain.close()

@@ -177,69 +177,148 @@ int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const
  *   mu_4 = w_4 h/6 lam,  mu_s = w_s h/6 lam + c_{s+1} h f_x(y_{s+1}, u)^T mu_{s+1}.
  * f, f' and f'' (with respect to the FMU's states and the controlled inputs, unit seeds) come from one
  * call of the FMU's second-order entry point per stage. */
-static int rk4_weighted_hessian_exact(const pk_ctx *c, const double *x, const double *u, double h,
-                                      const double *lam, double *Hk)
+enum { PK_DD2_NP = PK_DD2_MAXZ * (PK_DD2_MAXZ + 1) / 2 };
+
+/* f, f' (J, nx x nz) and f'' (Hf, nx x np packed) at the four RK4 stage points of (x, u), one call of the
+ * FMU's second-order entry point per stage; kv the stage derivatives k_s. Stage s's J and Hf are stored at
+ * J + s * nx * nz and Hf + s * nx * np. */
+static int rk4_stage_derivatives(const pk_ctx *c, const double *x, const double *u, double h, double *kv,
+                                 double *J, double *Hf)
 {
-    enum { MZ = PK_DD2_MAXZ, NP = MZ * (MZ + 1) / 2 };
-    static const double frac[4] = {0.0, 0.5, 0.5, 1.0}, weight[4] = {1.0, 2.0, 2.0, 1.0};
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
     const int nx = c->nx, nu = c->nu, nz = nx + nu, np = nz * (nz + 1) / 2;
-    double zs[MZ], seed[MZ * MZ], kv[4][MZ], J[4][MZ * MZ], Hf[4][MZ * NP];
-    double Y[4][MZ * MZ], dk[MZ * MZ], mu[4][MZ], W[MZ * MZ], WY[MZ * MZ];
+    double zs[PK_DD2_MAXZ], seed[PK_DD2_MAXZ * PK_DD2_MAXZ];
     memset(seed, 0, sizeof(double) * nz * nz);
     for (int a = 0; a < nz; a++) seed[a * nz + a] = 1.0;
     for (int j = 0; j < nu; j++) zs[nx + j] = u[j];
-    /* stage values, and f, f', f'' there (J[s] is nx x nz, Hf[s] nx x np packed) */
     for (int s = 0; s < 4; s++) {
-        for (int i = 0; i < nx; i++) zs[i] = x[i] + (s ? frac[s] * h * kv[s - 1][i] : 0.0);
+        for (int i = 0; i < nx; i++) zs[i] = x[i] + (s ? frac[s] * h * kv[(s - 1) * nx + i] : 0.0);
         if (c->get_dd2(c->component, c->vr_known, (size_t)nz, zs, (size_t)nz, seed, NULL, c->vr_der, (size_t)nx,
-                       kv[s], J[s], Hf[s]) > 1)
+                       kv + s * nx, J + s * nx * nz, Hf + s * nx * np) > 1)
             return -1;
     }
-    /* stage tangents Y[s] (nz x nz): state rows e_i + c_s h dk_{s-1}/dz, input rows e_{nx+j} */
+    return 0;
+}
+
+/* The stage tangents Y[s] (nz x nz: state rows e_i + c_s h dk_{s-1}/dz, input rows e_{nx+j}) from the stage
+ * Jacobians, and (Fz != NULL) the step's Jacobian Fz = [I 0] + h/6 sum_s w_s dk_s/dz (nx x nz). */
+static void rk4_stage_tangents(int nx, int nu, const double *J, double h, double *Y, double *Fz)
+{
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0}, weight[4] = {1.0, 2.0, 2.0, 1.0};
+    const int nz = nx + nu;
+    double dk[PK_DD2_MAXZ * PK_DD2_MAXZ];
+    if (Fz)
+        for (int i = 0; i < nx; i++)
+            for (int a = 0; a < nz; a++) Fz[i * nz + a] = (i == a ? 1.0 : 0.0);
     for (int s = 0; s < 4; s++) {
+        double *Ys = Y + s * nz * nz;
+        const double *Js = J + s * nx * nz;
         for (int i = 0; i < nz; i++)
             for (int a = 0; a < nz; a++)
-                Y[s][i * nz + a] = (i == a ? 1.0 : 0.0) + (s && i < nx ? frac[s] * h * dk[i * nz + a] : 0.0);
+                Ys[i * nz + a] = (i == a ? 1.0 : 0.0) + (s && i < nx ? frac[s] * h * dk[i * nz + a] : 0.0);
         for (int i = 0; i < nx; i++)
             for (int a = 0; a < nz; a++) {
                 double v = 0.0;
-                for (int q = 0; q < nz; q++) v += J[s][i * nz + q] * Y[s][q * nz + a];
+                for (int q = 0; q < nz; q++) v += Js[i * nz + q] * Ys[q * nz + a];
                 dk[i * nz + a] = v;
+                if (Fz) Fz[i * nz + a] += h / 6.0 * weight[s] * v;
             }
     }
+}
+
+/* H = sum_s Y_s^T W_s Y_s, W_s = sum_i mu_s,i f_i''(stage s), from the stage derivatives (J, Hf) */
+static void rk4_weighted_hessian_from_stages(int nx, int nu, const double *J, const double *Hf, double h,
+                                             const double *lam, double *Hk)
+{
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0}, weight[4] = {1.0, 2.0, 2.0, 1.0};
+    const int nz = nx + nu, np = nz * (nz + 1) / 2;
+    double Y[4 * PK_DD2_MAXZ * PK_DD2_MAXZ], mu[4][PK_DD2_MAXZ], W[PK_DD2_MAXZ * PK_DD2_MAXZ];
+    double WY[PK_DD2_MAXZ * PK_DD2_MAXZ];
+    rk4_stage_tangents(nx, nu, J, h, Y, NULL);
     /* stage adjoints */
     for (int i = 0; i < nx; i++) mu[3][i] = weight[3] * h / 6.0 * lam[i];
     for (int s = 2; s >= 0; s--)
         for (int i = 0; i < nx; i++) {
             double v = 0.0;
-            for (int q = 0; q < nx; q++) v += J[s + 1][q * nz + i] * mu[s + 1][q];
+            for (int q = 0; q < nx; q++) v += J[(s + 1) * nx * nz + q * nz + i] * mu[s + 1][q];
             mu[s][i] = weight[s] * h / 6.0 * lam[i] + frac[s + 1] * h * v;
         }
-    /* H = sum_s Y_s^T W_s Y_s, W_s = sum_i mu_s,i f_i''(stage s) */
     memset(Hk, 0, sizeof(double) * nz * nz);
     for (int s = 0; s < 4; s++) {
+        const double *Ys = Y + s * nz * nz, *Hs = Hf + s * nx * np;
         for (int a = 0, q = 0; a < nz; a++)
             for (int b = a; b < nz; b++, q++) {
                 double v = 0.0;
-                for (int i = 0; i < nx; i++) v += mu[s][i] * Hf[s][i * np + q];
+                for (int i = 0; i < nx; i++) v += mu[s][i] * Hs[i * np + q];
                 W[a * nz + b] = W[b * nz + a] = v;
             }
         for (int a = 0; a < nz; a++) /* WY = W Y_s */
             for (int b = 0; b < nz; b++) {
                 double v = 0.0;
-                for (int q = 0; q < nz; q++) v += W[a * nz + q] * Y[s][q * nz + b];
+                for (int q = 0; q < nz; q++) v += W[a * nz + q] * Ys[q * nz + b];
                 WY[a * nz + b] = v;
             }
         for (int a = 0; a < nz; a++)
             for (int b = a; b < nz; b++) {
                 double v = 0.0;
-                for (int q = 0; q < nz; q++) v += Y[s][q * nz + a] * WY[q * nz + b];
+                for (int q = 0; q < nz; q++) v += Ys[q * nz + a] * WY[q * nz + b];
                 Hk[a * nz + b] += v;
             }
     }
     for (int a = 0; a < nz; a++)
         for (int b = 0; b < a; b++) Hk[a * nz + b] = Hk[b * nz + a];
+}
+
+static int rk4_weighted_hessian_exact(const pk_ctx *c, const double *x, const double *u, double h,
+                                      const double *lam, double *Hk)
+{
+    double kv[4 * PK_DD2_MAXZ], J[4 * PK_DD2_MAXZ * PK_DD2_MAXZ], Hf[4 * PK_DD2_MAXZ * PK_DD2_NP];
+    if (rk4_stage_derivatives(c, x, u, h, kv, J, Hf)) return -1;
+    rk4_weighted_hessian_from_stages(c->nx, c->nu, J, Hf, h, lam, Hk);
     return 0; /* f, f', f'' are finite (the entry point refuses otherwise); lam is the caller's */
+}
+
+/* Doubles per grid point that pk_linearize_stages keeps for pk_weighted_hessians_stages (the stage
+ * Jacobians and packed stage Hessians), 0 if the FMU gives no second derivatives for this nz. */
+int pk_stage_size(const pk_ctx *c)
+{
+    int nx = c->nx, nz = nx + c->nu;
+    if (!c->get_dd2 || nz > PK_DD2_MAXZ) return 0;
+    return 4 * nx * (nz + nz * (nz + 1) / 2);
+}
+
+/* pk_linearize from the FMU's second-order entry point: Xn[k], Fz[k] and, in S (n x pk_stage_size
+ * doubles), the stage derivatives the exact second derivatives at the same points are then made of
+ * (pk_weighted_hessians_stages: no further FMU call). Needs c->get_dd2 (returns -1 otherwise). */
+int pk_linearize_stages(const pk_ctx *c, int n, const double *h, const double *X, const double *U, double *Xn,
+                        double *Fz, double *S)
+{
+    const int nx = c->nx, nu = c->nu, nz = nx + nu, m = pk_stage_size(c);
+    double kv[4 * PK_DD2_MAXZ], Y[4 * PK_DD2_MAXZ * PK_DD2_MAXZ];
+    if (m == 0) return -1;
+    for (int k = 0; k < n; k++) {
+        const double *x = X + k * nx;
+        double *J = S + (size_t)k * m, *Hf = J + 4 * nx * nz, *xn = Xn + k * nx;
+        if (rk4_stage_derivatives(c, x, U + k * nu, h[k], kv, J, Hf)) return 1 + k;
+        for (int i = 0; i < nx; i++)
+            xn[i] = x[i] + h[k] / 6.0 * (kv[i] + 2.0 * kv[nx + i] + 2.0 * kv[2 * nx + i] + kv[3 * nx + i]);
+        if (!finite_all(xn, nx)) return 1 + k;
+        rk4_stage_tangents(nx, nu, J, h[k], Y, Fz + (size_t)k * nx * nz);
+    }
+    return 0;
+}
+
+/* H[k] = sum_i Lam[k]_i d^2 F_i / dz^2 from the stage derivatives S of pk_linearize_stages at the same
+ * grid points */
+void pk_weighted_hessians_stages(const pk_ctx *c, int n, const double *h, const double *Lam, const double *S,
+                                 double *H)
+{
+    const int nx = c->nx, nz = nx + c->nu, m = pk_stage_size(c);
+    for (int k = 0; k < n; k++) {
+        const double *J = S + (size_t)k * m;
+        rk4_weighted_hessian_from_stages(nx, c->nu, J, J + 4 * nx * nz, h[k], Lam + k * nx,
+                                         H + (size_t)k * nz * nz);
+    }
 }
 
 /* Hk = sum_i Lam[k]_i d^2 F_i / dz^2 (nz x nz, symmetric). Exact (rk4_weighted_hessian_exact) when

@@ -30,7 +30,10 @@ class FmiModel(DiscreteModel):
     def __init__(self, fmu: LoadedFmu | str | os.PathLike | None = None,
                  parameters: Mapping[str, float | int | str] | None = None,
                  states: Sequence[str] | None = None, inputs: Sequence[str] | None = None,
-                 held_inputs: Mapping[str, float] | None = None) -> None:
+                 held_inputs: Mapping[str, float] | None = None, reuse_stage_derivatives: bool = True) -> None:
+        """reuse_stage_derivatives: where the FMU gives exact second derivatives, linearize through its
+        second-order entry point and keep the stage derivatives, so that weighted_hessians at the same
+        grid points (PRONTO's next call) needs no further FMU evaluation."""
         self._owns_fmu = not isinstance(fmu, LoadedFmu)
         loaded = fmu if isinstance(fmu, LoadedFmu) else LoadedFmu.load(fmu)
         path = loaded.path
@@ -79,6 +82,8 @@ class FmiModel(DiscreteModel):
         self._initialize()
         self._lib = _kernels.load()
         self._ctx = self._make_ctx()
+        self._stage_size = int(self._lib.pk_stage_size(ctypes.byref(self._ctx))) if reuse_stage_derivatives else 0
+        self._stages: tuple | None = None   # (h, X, U, S) of the last linearize through the stages
 
     # -- FMI lifecycle
     def _initialize(self) -> None:
@@ -86,6 +91,7 @@ class FmiModel(DiscreteModel):
 
     def _fail(self, where: str) -> ModelEvaluationError:
         msg = self._log.last_error()
+        self._stages = None
         self._instance.reset()
         self._initialize()
         return ModelEvaluationError(f"{where}: {msg}")
@@ -94,6 +100,7 @@ class FmiModel(DiscreteModel):
         """Other parameter values on the same instance (fmi2Reset, then initialization): much cheaper
         than a new FmiModel. FmuError if the FMU refuses them (the next call resets it again)."""
         self.parameters = dict(parameters)
+        self._stages = None
         self._values = ParameterSet.from_mapping(self.fmu, self.parameters)
         self._instance.reset()
         self._initialize()
@@ -166,6 +173,14 @@ class FmiModel(DiscreteModel):
         h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
         Xn = np.empty_like(X)
         Fz = np.empty((len(h), self.nx, self.nx + self.nu))
+        if self._stage_size and self._ctx.get_second_dir_der:
+            # f, f' and f'' at the stage points in one FMU call each; f'' kept for weighted_hessians
+            self._stages = None
+            S = np.empty((len(h), self._stage_size))
+            self._check(self._lib.pk_linearize_stages(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U),
+                                                      ptr(Xn), ptr(Fz), ptr(S)), "linearization")
+            self._stages = (h.copy(), X.copy(), U.copy(), S)
+            return Xn, Fz
         self._check(self._lib.pk_linearize(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U), ptr(Xn),
                                            ptr(Fz)), "linearization")
         return Xn, Fz
@@ -175,6 +190,13 @@ class FmiModel(DiscreteModel):
         h, X, U, Lam = (np.ascontiguousarray(a, float) for a in (h, X, U, Lam))
         nz = self.nx + self.nu
         H = np.empty((len(h), nz, nz))
+        st = self._stages
+        if (st is not None and self._ctx.get_second_dir_der
+                and all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(st[:3], (h, X, U)))):
+            # the points of the last linearization: its stage derivatives, no FMU call
+            self._lib.pk_weighted_hessians_stages(ctypes.byref(self._ctx), len(h), ptr(h), ptr(Lam), ptr(st[3]),
+                                                  ptr(H))
+            return H
         self._check(self._lib.pk_weighted_hessians(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U),
                                                    ptr(Lam), float(rel_step), int(bool(central)), ptr(H)), "second derivatives")
         return H
