@@ -97,7 +97,11 @@ def test_linearize_through_the_stages_equals_the_first_order_kernel_and_feeds_th
         assert fused._stage_size > 0 and plain._stage_size == 0
         h, X, U, lam = _grid(np.random.default_rng(5), 8)
         U = U[:, : fused.nu]
+        fused.linearize(h, X, U)
+        assert fused._stages is None        # linearize alone: the first-order kernel, nothing kept
+        fused.weighted_hessians(h[:2], X[:2], U[:2], lam[:2])   # now serving second-order work
         Xa, Fa = fused.linearize(h, X, U)
+        assert fused._stages is not None
         Xb, Fb = plain.linearize(h, X, U)
         assert np.allclose(Xa, Xb, rtol=1e-14, atol=1e-13)
         assert np.abs(Fa - Fb).max() < 1e-13 * np.abs(Fb).max()

@@ -31,9 +31,11 @@ class FmiModel(DiscreteModel):
                  parameters: Mapping[str, float | int | str] | None = None,
                  states: Sequence[str] | None = None, inputs: Sequence[str] | None = None,
                  held_inputs: Mapping[str, float] | None = None, reuse_stage_derivatives: bool = True) -> None:
-        """reuse_stage_derivatives: where the FMU gives exact second derivatives, linearize through its
-        second-order entry point and keep the stage derivatives, so that weighted_hessians at the same
-        grid points (PRONTO's next call) needs no further FMU evaluation."""
+        """reuse_stage_derivatives: where the FMU gives exact second derivatives, once weighted_hessians
+        has been called (the model serves a second-order method), linearize through the second-order
+        entry point and keep the stage derivatives, so that weighted_hessians at the same grid points
+        (PRONTO's next call) needs no further FMU evaluation. Users of linearize alone keep the cheaper
+        first-order kernel."""
         self._owns_fmu = not isinstance(fmu, LoadedFmu)
         loaded = fmu if isinstance(fmu, LoadedFmu) else LoadedFmu.load(fmu)
         path = loaded.path
@@ -84,6 +86,7 @@ class FmiModel(DiscreteModel):
         self._ctx = self._make_ctx()
         self._stage_size = int(self._lib.pk_stage_size(ctypes.byref(self._ctx))) if reuse_stage_derivatives else 0
         self._stages: tuple | None = None   # (h, X, U, S) of the last linearize through the stages
+        self._second_order_used = False      # weighted_hessians called: linearize keeps the stages
 
     # -- FMI lifecycle
     def _initialize(self) -> None:
@@ -173,7 +176,7 @@ class FmiModel(DiscreteModel):
         h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
         Xn = np.empty_like(X)
         Fz = np.empty((len(h), self.nx, self.nx + self.nu))
-        if self._stage_size and self._ctx.get_second_dir_der:
+        if self._stage_size and self._second_order_used and self._ctx.get_second_dir_der:
             # f, f' and f'' at the stage points in one FMU call each; f'' kept for weighted_hessians
             self._stages = None
             S = np.empty((len(h), self._stage_size))
@@ -190,6 +193,7 @@ class FmiModel(DiscreteModel):
         h, X, U, Lam = (np.ascontiguousarray(a, float) for a in (h, X, U, Lam))
         nz = self.nx + self.nu
         H = np.empty((len(h), nz, nz))
+        self._second_order_used = True
         st = self._stages
         if (st is not None and self._ctx.get_second_dir_der
                 and all(a.shape == b.shape and np.array_equal(a, b) for a, b in zip(st[:3], (h, X, U)))):
