@@ -336,3 +336,29 @@ def print_summary(run: ValidationRun, file=sys.stdout) -> None:
     verdicts = [c.passed for c in run.comparisons]
     print(f"{len(verdicts)} runs of {len(run.cases)} case(s): {verdicts.count(True)} passed, "
           f"{verdicts.count(False)} failed, {verdicts.count(None)} without thresholds", file=file)
+
+
+def preflight(fmu_path: str | Path | None, case_names: Sequence[str] | None, modes: Sequence[str], step: float,
+              car: str | None, reference_dir: str | Path | None = None) -> str | None:
+    """Checks the inputs of a validation before it starts (the cases, the FMU, each case's stored manoeuvre and
+    car, each car's parameters against the FMU's) and returns what the co-simulation will do and about how
+    long it takes (from a short calibration run per mode); None when there is no case (run_validation says so).
+    A parameter the FMU does not take is bad input (ValueError), not a failed run."""
+    from harness.case_manoeuvre import rebuild_manoeuvre
+    from harness.estimates import cosimulation_cost, cosimulation_plan
+    from harness.fmi import ParameterSet
+    cases = load_cases(case_names, default_reference_dir() if reference_dir is None else Path(reference_dir))
+    if not cases:
+        return None
+    with LoadedFmu.load(fmu_path if fmu_path is not None else default_fmu_path()) as fmu:
+        for case in cases:
+            check_fmu_variables(fmu, case)
+            rebuild_manoeuvre(case)   # a stored manoeuvre or car that disagree with the code's: refused here
+            preset = car_for(case, car)
+            try:
+                ParameterSet.from_mapping(fmu, dict(preset.parameters))
+            except FmuError as exc:
+                raise ValueError(f"case {case.name}: car {preset.name}: {exc}") from None
+        cost = cosimulation_cost(fmu, cases[0], modes, step, car)
+    return cosimulation_plan(cases, modes, step, cost)
+

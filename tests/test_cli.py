@@ -40,6 +40,8 @@ def test_library_constants_repeated_in_the_commands_agree():
     assert fit_tires.FITTED_DIR == tire_fit.FITTED_DIR and fit_tires.PRESET_NAME == tire_fit.PRESET_NAME
     assert reference.CASE_NAMES == manoeuvres.CASE_NAMES and reference.REFERENCE_DIR == crosscheck.REFERENCE_DIR
     assert simulate.INPUTS == INPUT_NAMES and simulate.STATES == STATE_NAMES
+    from harness.simulation import DEFAULT_OUTPUTS
+    assert simulate.DEFAULT_OUTPUTS == DEFAULT_OUTPUTS
     from harness.calibration.problem import DEFAULT_SIGNALS
     from harness.commands import calibrate
     assert calibrate.DEFAULT_SIGNALS == DEFAULT_SIGNALS

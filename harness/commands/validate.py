@@ -46,33 +46,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def announce_validation(args: argparse.Namespace) -> None:
-    """Checks the inputs of the validation before it starts (the cases, the FMU, each case's car against
-    the FMU's parameters), then says what the co-simulation will do and about how long it takes (from a
-    short calibration run per mode)."""
-    from harness.case_manoeuvre import rebuild_manoeuvre
-    from harness.crosscheck import check_fmu_variables, default_reference_dir, load_cases
-    from harness.estimates import cosimulation_cost, cosimulation_plan
-    from harness.fmi import FmuError, LoadedFmu, ParameterSet
-    from harness.validation import car_for
-    root = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
-    cases = load_cases(args.cases, root)
-    if not cases:
-        return   # run_validation says so
-    fmu = LoadedFmu.load(args.fmu)
-    try:
-        for case in cases:
-            check_fmu_variables(fmu, case)
-            rebuild_manoeuvre(case)   # a stored manoeuvre or car that disagree with the code's: refused here
-            car = car_for(case, args.car)
-            try:
-                ParameterSet.from_mapping(fmu, dict(car.parameters))
-            except FmuError as exc:   # a name or a value the FMU does not take: bad input, not a failed run
-                raise ValueError(f"case {case.name}: car {car.name}: {exc}") from None
-        cost = cosimulation_cost(fmu, cases[0], modes_of(args), args.step, args.car)
-    finally:
-        fmu.cleanup()
-    print(cosimulation_plan(cases, modes_of(args), args.step, cost) + "; then the comparison, the figures and "
-          "the report", flush=True)
+    """Checks the validation's inputs before the long run and says what it will do (harness.validation.preflight)."""
+    from harness.validation import preflight
+    plan = preflight(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir)
+    if plan is not None:
+        print(plan + "; then the comparison, the figures and the report", flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
