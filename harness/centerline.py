@@ -416,6 +416,46 @@ def _arc_length_table(tck, m_intervals: int) -> tuple[np.ndarray, np.ndarray]:
     return u, s
 
 
+def _resample(tck, u_dense: np.ndarray, s_dense: np.ndarray, ds: float, closed: bool):
+    """A spline (x(u), y(u)) sampled at a uniform station step: stations, positions, heading psi (from north,
+    positive turning right), curvature kappa = d psi / d s (positive in a right-hand bend), the parameter
+    speed |d(x, y)/du| and the parameter values."""
+    length = float(s_dense[-1])
+    n = max(2, int(math.ceil(length / ds)))
+    st = np.linspace(0.0, length, n + 1)
+    u = np.interp(st, s_dense, u_dense)
+    x, y = (np.asarray(c) for c in splev(u, tck))
+    dx, dy = (np.asarray(c) for c in splev(u, tck, der=1))
+    ddx, ddy = (np.asarray(c) for c in splev(u, tck, der=2))
+    if closed:
+        x[-1], y[-1], dx[-1], dy[-1], ddx[-1], ddy[-1] = x[0], y[0], dx[0], dy[0], ddx[0], ddy[0]
+    speed = np.hypot(dx, dy)
+    psi = np.unwrap(np.arctan2(dy, dx))
+    kappa = (dx * ddy - dy * ddx) / speed**3
+    return st, x, y, psi, kappa, speed, u
+
+
+def smooth_open_path(points: np.ndarray, ds: float = DEFAULT_DS, degree: int = DEFAULT_DEGREE,
+                     description: str = "") -> tuple[RoadPath, np.ndarray]:
+    """An open RoadPath through planar points (NED, in driving order, at least degree + 1 distinct ones) by the
+    smoothing spline the loader uses, its smoothing set to the points' own noise (estimate_noise): e.g. a
+    recorded trajectory, whose finite-difference curvature is too rough for a driver to follow. Returns the
+    path and the station of each point along it."""
+    pts = np.asarray(points, dtype=float)
+    gaps = np.hypot(*np.diff(pts, axis=0).T)
+    if len(pts) < degree + 1 or np.any(gaps <= 0) or not np.all(np.isfinite(pts)):
+        raise ValueError(f"a smooth path needs at least {degree + 1} distinct, finite points in order")
+    u_pts = np.concatenate([[0.0], np.cumsum(gaps)])
+    u_pts /= u_pts[-1]
+    noise = estimate_noise(pts, False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tck, _ = splprep([pts[:, 0], pts[:, 1]], u=u_pts, s=float(len(pts) * noise**2), k=degree, per=0, quiet=1)
+    u_dense, s_dense = _arc_length_table(tck, len(pts) - 1)
+    st, x, y, psi, kappa, _, _ = _resample(tck, u_dense, s_dense, ds, False)
+    return RoadPath(st, x, y, psi, kappa, False, description), np.interp(u_pts, u_dense, s_dense)
+
+
 def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool | None = None,
                     smoothing: float | str = DEFAULT_SMOOTHING, spline_s: float | None = None,
                     ds: float = DEFAULT_DS, degree: int = DEFAULT_DEGREE, reverse: bool = False) -> CenterlineTrack:
@@ -512,18 +552,8 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
 
     # -- resample at a uniform station step
     u_dense, s_dense = _arc_length_table(tck, len(data) - 1)
+    st, x, y, psi, kappa, speed, u = _resample(tck, u_dense, s_dense, ds, bool(closed))
     length = float(s_dense[-1])
-    n = max(2, int(math.ceil(length / ds)))
-    st = np.linspace(0.0, length, n + 1)
-    u = np.interp(st, s_dense, u_dense)
-    x, y = (np.asarray(c) for c in splev(u, tck))
-    dx, dy = (np.asarray(c) for c in splev(u, tck, der=1))
-    ddx, ddy = (np.asarray(c) for c in splev(u, tck, der=2))
-    if closed:
-        x[-1], y[-1], dx[-1], dy[-1], ddx[-1], ddy[-1] = x[0], y[0], dx[0], dy[0], ddx[0], ddy[0]
-    speed = np.hypot(dx, dy)
-    psi = np.unwrap(np.arctan2(dy, dx))                 # heading from north, positive turning right
-    kappa = (dx * ddy - dy * ddx) / speed**3            # d psi / d s, positive in a right-hand bend
     bad = np.flatnonzero(~np.isfinite(kappa) | (speed <= 0))
     if bad.size:
         k = int(np.argmin(np.abs(u_pts[:m] - u[bad[0]])))

@@ -476,26 +476,45 @@ class DriverController:
 
 def path_from_reference(case, ds: float = 0.05):
     """A manoeuvres.RoadPath along the reference car's own trajectory (for cases that are not one of the
-    documented manoeuvres, e.g. the synthetic test fixture), with the speed it drove as the profile."""
-    from harness.manoeuvres import RoadPath, SpeedProfile
+    documented manoeuvres: a user's imported trace, the synthetic test fixture), smoothed by the centreline
+    spline at the trajectory's own noise level (the curvature of the raw samples is too rough to follow),
+    with the speed it drove as the profile. Returns (path, speed profile, station at StartTime)."""
+    from harness.centerline import smooth_open_path
+    from harness.manoeuvres import SpeedProfile
     ref = case.reference
-    x, y = ref["x"], ref["y"]
-    s_raw = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
-    s = np.arange(0.0, s_raw[-1], ds)
-    xs, ys = np.interp(s, s_raw, x), np.interp(s, s_raw, y)
-    psi = np.unwrap(np.arctan2(np.gradient(ys, s), np.gradient(xs, s)))
-    kappa = np.gradient(psi, s)
-    path = RoadPath(s, xs, ys, psi, kappa, False, f"the reference trajectory of {case.name}")
+    pts = np.column_stack([ref["x"], ref["y"]])
+    moved = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-3])   # standstill samples once
+    path, s_pts = smooth_open_path(pts[moved], ds, description=f"the reference trajectory of {case.name}")
+    s_ref = np.interp(np.arange(len(pts)), np.flatnonzero(moved), s_pts)
     v = np.hypot(ref["v_x"], ref["v_y"])
-    speed = SpeedProfile(s, np.interp(s, s_raw, v), f"the reference speed of {case.name}")
-    return path, speed, float(np.interp(case.start_time, ref.time, s_raw))
+    speed = SpeedProfile(path.s, np.interp(path.s, s_ref, v), f"the reference speed of {case.name}")
+    return path, speed, float(np.interp(case.start_time, ref.time, s_ref))
+
+
+def _stored_driver_gains(case, wheelbase: float):
+    """The driver gains a case's provenance.json records (a generated case driven along its own trajectory),
+    else the defaults; the wheelbase is the LT-CAR car's."""
+    import json
+
+    from harness import driver as driver_mod
+    fields = driver_mod.DriverGains.__dataclass_fields__
+    gains: dict = {}
+    prov = case.directory / "provenance.json"
+    if prov.is_file():
+        try:
+            stored = json.loads(prov.read_text()).get("driver_gains") or {}
+        except (json.JSONDecodeError, AttributeError):
+            stored = {}
+        gains = {k: v for k, v in stored.items() if k in fields} if isinstance(stored, dict) else {}
+    return driver_mod.DriverGains(**{**gains, "wheelbase": wheelbase})
 
 
 def controller_for_case(case, car, step: float = DEFAULT_STEP, servo: bool = True) -> DriverController:
     """The closed-loop controller of a case: the reference's driver for its manoeuvre (harness/driver.py
     `driver_for`: the same gains, path, speed profile and traction limit), the car's slip mapping.
-    A case that is not one of the documented manoeuvres (the synthetic test fixture) is driven along
-    the reference's own trajectory and speed with the default gains."""
+    A case that is not one of the documented manoeuvres (an imported trace, the synthetic test fixture) is
+    driven along the reference's own smoothed trajectory and speed, with the driver gains its provenance
+    records (else the defaults)."""
     from harness import driver as driver_mod
     from harness.case_manoeuvre import rebuild_manoeuvre
     man = rebuild_manoeuvre(case)   # the manoeuvre for the case's own car, checked against its provenance
@@ -505,8 +524,7 @@ def controller_for_case(case, car, step: float = DEFAULT_STEP, servo: bool = Tru
         s0 = float(np.interp(case.start_time, case.reference.time, case.reference["station"]))
     else:
         path, speed, s0 = path_from_reference(case)
-        gains = driver_mod.DriverGains(wheelbase=car.parameters["a"] + car.parameters["b"])
-        driver = driver_mod.Driver(path, speed, gains)
+        driver = driver_mod.Driver(path, speed, _stored_driver_gains(case, car.parameters["a"] + car.parameters["b"]))
     _check_manoeuvre_matches(case, driver, s0)
     mapping = SlipMapping.from_parameters(car.parameters, car.driven_axle, kappa_limit=driver.gains.abs_slip)
     return DriverController(driver, mapping, s0, servo=servo)

@@ -282,3 +282,18 @@ def test_closed_loop_refuses_a_case_its_manoeuvre_no_longer_matches(tmp_path):
         controller_for_case(case, car_for(case))
     msg = str(e.value)
     assert str(ref) in msg and "column 'v_x'" in msg and "row 2" in msg and "regenerate" in msg
+
+
+def test_a_case_of_no_known_manoeuvre_is_driven_along_its_own_smoothed_trajectory(tmp_path, sim):
+    """dlc_080 under another name (as an imported trace would be): the closed loop follows the reference car's
+    own trajectory (smoothed; the raw samples' curvature made the driver weave: path rms 1.67 m, max 2.98 m)
+    with the driver gains of its provenance, and stays within the path bound."""
+    src = REFERENCE_DIR / "dlc_080"
+    d = tmp_path / "my_dlc"
+    d.mkdir()
+    for f in src.iterdir():
+        shutil.copy(f, d / f.name.replace("dlc_080", "my_dlc"))
+    case = read_case(d)
+    c = compare(case, _run(sim, case, "closed_loop"))
+    path = c.metric("path_error")
+    assert path.max_error < 0.3 and path.rms_error < 0.15, (path.rms_error, path.max_error)
