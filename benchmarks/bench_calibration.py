@@ -12,6 +12,7 @@ J = mean squared weighted residual. Every final point is scored by the same Co-S
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import sys
 import tempfile
 import time
@@ -91,9 +92,7 @@ def run_fd(fmu, car, case, start, bounds):
 def _patch_modestpy_imports():
     """modestpy 0.1.1 imports pyDOE (not always installable) and uses pandas < 2 APIs: patched here, at run
     time, never vendored."""
-    try:
-        import pyDOE  # noqa: F401
-    except ImportError:
+    if importlib.util.find_spec("pyDOE") is None:
         from scipy.stats import qmc
         shim = types.ModuleType("pyDOE")
         shim.lhs = lambda n, samples=None, **_: qmc.LatinHypercube(d=n, seed=0).random(samples or n)

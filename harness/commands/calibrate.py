@@ -77,9 +77,8 @@ def _executor_choice(args: argparse.Namespace, n_cases: int) -> tuple[str | None
         return None, 1
     if args.processes:
         return None, workers
-    try:
-        import distributed  # noqa: F401
-    except ImportError:    # the optional extra is missing: local processes
+    import importlib.util
+    if importlib.util.find_spec("distributed") is None:   # the optional extra is missing: local processes
         return None, workers
     return "local", workers
 
