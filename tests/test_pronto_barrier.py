@@ -223,3 +223,16 @@ def test_vehicle_hairpin_section_beyond_the_fold_without_fmu_refusals():
     finally:
         model.close()
 
+
+
+def test_the_record_at_the_iteration_cap_of_a_regularized_run_is_finite():
+    """Stopped by max_iter while the model is still indefinite: the last record carries the previous step's
+    Dg.zeta (no Levenberg-Marquardt direction is computed there), never NaN."""
+    model = saturating_model()
+    t = np.linspace(0.0, 1.0, 51)
+    cost = LeastSquaresCost(t, np.zeros((51, 1)), np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
+    init = Trajectory(np.zeros((51, 1)), np.full((50, 1), 1.4))
+    res = pronto(model, cost, np.zeros(1), init, RegulatorWeights(np.eye(1), np.eye(1)),
+                 ProntoOptions(tol=1e-20, fallback="lm", max_iter=1))
+    assert not res.converged and res.status == "maximum iterations"
+    assert all(np.isfinite(r.dg_zeta) for r in res.log), [r.dg_zeta for r in res.log]

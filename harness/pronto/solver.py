@@ -195,7 +195,11 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             converged, status = True, "converged"
             break
         if i == opt.max_iter:
-            log.append(IterationRecord(i, g, d.dg, 0.0, d.kind, 0, time.perf_counter() - t0, d.note, d.shift))
+            dg, note = d.dg, d.note
+            if d.kind == REGULARIZE:   # its Levenberg-Marquardt direction would come later: none at the cap
+                dg, note = -measure, (note + "; Dg.zeta of the previous step (no Levenberg-Marquardt direction "
+                                              "is computed at the iteration cap)").strip("; ")
+            log.append(IterationRecord(i, g, dg, 0.0, d.kind, 0, time.perf_counter() - t0, note, d.shift))
             break
         if d.kind == REGULARIZE:
             ls = None
