@@ -255,7 +255,7 @@ def plot_track_overview(path_png: Path, path, track, results, a_lat: dict, s0: f
             a.legend(fontsize=7)
     fig.suptitle(f"Circuit at {c.extra['v'][0]:g} m/s: LT-CAR and bicycle optima" if c is not None else "Circuit")
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.98))
-    fig.savefig(path_png, dpi=80)
+    fig.savefig(path_png, dpi=65)   # 13 x 17 in: 845 px wide, the report's column
     plt.close(fig)
 
 
@@ -381,5 +381,5 @@ def plot_track(path_png: Path, path, curves, results, radius, s0, kappa_col: int
         a.legend(fontsize=7)
     fig.suptitle(f"Circuit at {c.extra['v'][0]:g} m/s: desired (LT2-CAR quasi-static), LT-CAR and bicycle optima")
     fig.tight_layout()
-    fig.savefig(path_png, dpi=90)
+    fig.savefig(path_png, dpi=75)
     plt.close(fig)

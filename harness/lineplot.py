@@ -410,7 +410,7 @@ def draw_panel(cv, p: Panel, x0: float, y0: float, w: float, h: float) -> None:
             thinned = []
             for run in pieces:
                 r = _per_column(px, py, run, 0.5)
-                thinned += [r[s] for s in simplify(px[r], py[r], tol=0.5)]
+                thinned += [r[s] for s in simplify(px[r], py[r], tol=0.75)]
             pieces = thinned
         pieces = [k for k in pieces if len(k) >= 2]
         if pieces:
