@@ -66,7 +66,7 @@ from typing import Sequence
 import numpy as np
 from scipy.interpolate import splev, splprep
 
-from harness.crosscheck import read_text
+from harness.crosscheck import finite_cell, read_text
 from harness.manoeuvres import RoadPath
 
 AXES: dict[str, str] = {
@@ -194,13 +194,7 @@ def _read(file: FilePath) -> _RawCenterline:
                 raise CenterlineError(file, "missing value" + (f" (the row has {len(cells)} values, the header "
                                                                f"{len(names)} columns)" if j >= len(cells) else ""),
                                       column=col, row=row)
-            cell = cells[j].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise CenterlineError(file, f"{cell!r} is not a number", column=col, row=row) from None
-            if not math.isfinite(v):
-                raise CenterlineError(file, f"value {cell} is not finite (NaN or infinite)", column=col, row=row)
+            v = finite_cell(cells[j], file, col, row, CenterlineError)
             if col in WIDTH_COLUMNS and v < 0:
                 raise CenterlineError(file, f"negative track width {v:g} m", column=col, row=row)
             vals.append(v)

@@ -158,6 +158,20 @@ def read_text(path: Path, error=None, encoding: str = "utf-8-sig") -> str:
         raise error(path, f"cannot read the file ({exc.strerror})") from None
 
 
+def finite_cell(cell: str, path: Path, column: str, row: int, error=None, decimal: str = ".") -> float:
+    """The number in one CSV cell; a cell that is not a number or not finite raises error(path, message,
+    column=, row=) (default CrossCheckError), naming file, column and row."""
+    error = error or CrossCheckError
+    text = cell.strip()
+    try:
+        value = float(text.replace(",", ".") if decimal == "," else text)
+    except ValueError:
+        raise error(path, f"{text!r} is not a number", column=column, row=row) from None
+    if not math.isfinite(value):
+        raise error(path, f"value {text} is not finite (NaN or infinite)", column=column, row=row)
+    return value
+
+
 def read_table(path: str | Path, required: Sequence[str], optional: Iterable[str] = (),
                units: Mapping[str, str] | None = None, allow_extra: bool = False) -> Table:
     """Reads and validates one cross-check CSV.
@@ -198,14 +212,7 @@ def read_table(path: str | Path, required: Sequence[str], optional: Iterable[str
             col = names[min(len(row), len(names) - 1)]
             raise CrossCheckError(path, f"{len(row)} values where the header has {len(names)} columns", column=col, row=line)
         for c, cell in enumerate(row):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise CrossCheckError(path, f"{cell.strip()!r} is not a number", column=names[c], row=line) from None
-            if not math.isfinite(v):
-                raise CrossCheckError(path, f"value {cell.strip()} is not finite (NaN or infinite)",
-                                      column=names[c], row=line)
-            values[r, c] = v
+            values[r, c] = finite_cell(cell, path, names[c], line)
     t = values[:, 0]
     dt = np.diff(t)
     bad = np.flatnonzero(dt <= 0)

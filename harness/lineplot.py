@@ -448,19 +448,20 @@ def _size(panels, ncols, panel_height, title) -> tuple[float, float]:
     return head, head + math.ceil(len(panels) / ncols) * panel_height
 
 
+def _figure(canvas, panels, ncols, width, panel_height, title, col_widths, font):
+    head, height = _size(panels, ncols, panel_height, title)
+    cv = canvas(width, height, font)
+    _layout(cv, panels, ncols, width, panel_height, title, col_widths, head)
+    return cv.result()
+
+
 def figure_svg(panels: Sequence[Panel], ncols: int = 2, width: float = 1100.0, panel_height: float = 260.0,
                title: str = "", col_widths: Sequence[float] | None = None, font: float = 12.0) -> str:
     """A grid of panels as one <svg> element (scales to the page's width)."""
-    head, height = _size(panels, ncols, panel_height, title)
-    cv = SvgCanvas(width, height, font)
-    _layout(cv, panels, ncols, width, panel_height, title, col_widths, head)
-    return cv.result()
+    return _figure(SvgCanvas, panels, ncols, width, panel_height, title, col_widths, font)
 
 
 def figure_png(panels: Sequence[Panel], ncols: int = 2, width: float = 1100.0, panel_height: float = 260.0,
                title: str = "", col_widths: Sequence[float] | None = None, font: float = 12.0) -> bytes:
     """The same figure as PNG bytes, `width` pixels wide (64-colour palette)."""
-    head, height = _size(panels, ncols, panel_height, title)
-    cv = PngCanvas(width, height, font)
-    _layout(cv, panels, ncols, width, panel_height, title, col_widths, head)
-    return cv.result()
+    return _figure(PngCanvas, panels, ncols, width, panel_height, title, col_widths, font)

@@ -629,14 +629,7 @@ def read_columns(path: Path, names: Sequence[str], delimiter: str = ",", header_
             if c >= len(row):
                 raise TraceImportError(path, f"the row has {len(row)} cells, this column is cell {c + 1}",
                                        column=n, row=line)
-            cell = row[c].strip()
-            try:
-                v = float(cell.replace(",", ".") if decimal == "," else cell)
-            except ValueError:
-                raise TraceImportError(path, f"{cell!r} is not a number", column=n, row=line) from None
-            if not math.isfinite(v):
-                raise TraceImportError(path, f"value {cell} is not finite (NaN or infinite)", column=n, row=line)
-            out[n][r] = v
+            out[n][r] = crosscheck.finite_cell(row[c], path, n, line, TraceImportError, decimal)
     if time_column is not None:
         t = out[time_column]
         bad = np.flatnonzero(np.diff(t) <= 0)
