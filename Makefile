@@ -138,8 +138,14 @@ test-c-fmi3: $(ASAN3_SO) build/asan3/fmi3_bad_calls $(GEN3_STAMP)
 build/asan/second_derivative_test: tests/c/second_derivative_test.c tests/c/importer.c tests/c/check.c $(CTEST_HDR) $(ASAN_SO)
 	$(CC) $(SANFLAGS) -I$(FMPY_C) tests/c/second_derivative_test.c tests/c/importer.c tests/c/check.c -o $@ -ldl -lm
 
-test-c: build/asan/fmi_call_test build/fmi_thread_test test-c-fmi3 build/asan/second_derivative_test
+# vector directional derivatives with parameter seeds (ltcar_fmi2GetVectorDirectionalDerivative) against differences
+build/asan/vector_derivative_test: tests/c/vector_derivative_test.c tests/c/importer.c tests/c/check.c $(CTEST_HDR) $(ASAN_SO)
+	$(CC) $(SANFLAGS) -I$(FMPY_C) tests/c/vector_derivative_test.c tests/c/importer.c tests/c/check.c -o $@ -ldl -lm
+
+test-c: build/asan/fmi_call_test build/fmi_thread_test test-c-fmi3 build/asan/second_derivative_test \
+        build/asan/vector_derivative_test
 	$(ASAN_RUN) ./build/asan/second_derivative_test $(ASAN_SO) modelDescription.xml
+	$(ASAN_RUN) ./build/asan/vector_derivative_test $(ASAN_SO) modelDescription.xml
 	./build/fmi_thread_test $(SO) modelDescription.xml 100000 8
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --save build/asan/xproc_state.bin
 	$(ASAN_RUN) ./build/asan/fmi_call_test $(ASAN_SO) modelDescription.xml --restore build/asan/xproc_state.bin

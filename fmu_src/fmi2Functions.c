@@ -215,6 +215,26 @@ fmi2Status ltcar_fmi2GetSecondDirectionalDerivative(
 }
 /* ---- END LT-CAR extension */
 
+/* ---- BEGIN LT-CAR extension, not part of FMI 2.0: derivatives along several directions at once, with seeds
+ * on parameters too (docs/model.md, "Parameter derivatives"; the arguments are documented at
+ * instance_vector_directional_derivative). */
+FMI2_Export fmi2Status ltcar_fmi2GetVectorDirectionalDerivative(
+    fmi2Component c, const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real vKnown[], size_t nSeeds,
+    const fmi2Real dvKnown[], const fmi2ValueReference vParameter_ref[], size_t nParameter,
+    const fmi2Real dvParameter[], const fmi2ValueReference vUnknown_ref[], size_t nUnknown, fmi2Real vUnknown[],
+    fmi2Real dvUnknown[]);
+fmi2Status ltcar_fmi2GetVectorDirectionalDerivative(
+    fmi2Component c, const fmi2ValueReference vKnown_ref[], size_t nKnown, const fmi2Real vKnown[], size_t nSeeds,
+    const fmi2Real dvKnown[], const fmi2ValueReference vParameter_ref[], size_t nParameter,
+    const fmi2Real dvParameter[], const fmi2ValueReference vUnknown_ref[], size_t nUnknown, fmi2Real vUnknown[],
+    fmi2Real dvUnknown[])
+{
+    return S(instance_vector_directional_derivative(C, "ltcar_fmi2GetVectorDirectionalDerivative", vKnown_ref,
+                                                    nKnown, vKnown, nSeeds, dvKnown, vParameter_ref, nParameter,
+                                                    dvParameter, vUnknown_ref, nUnknown, vUnknown, dvUnknown));
+}
+/* ---- END LT-CAR extension */
+
 /* ------------------------------------------------------- Model Exchange */
 
 fmi2Status fmi2EnterEventMode(fmi2Component c) { return S(instance_enter_event_mode(C, "fmi2EnterEventMode")); }

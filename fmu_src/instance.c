@@ -874,6 +874,161 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
  * END second directional derivatives
  * =================================================================================================== */
 
+/* ===================================================================================================
+ * BEGIN vector directional derivatives with parameter seeds (ltcar_fmi2GetVectorDirectionalDerivative,
+ * an LT-CAR extension beside the FMI functions; docs/model.md, "Parameter derivatives"). Uses the same
+ * helpers as the second derivatives above, the field accessors of ltcar_variables.c and
+ * ltcar_evaluate_vector.
+ * =================================================================================================== */
+
+/* First derivatives along K seed directions at once, at an explicit point, where a direction may move
+ * parameters as well as states and inputs:
+ *
+ *   vKnown_ref[nKnown], vKnown[nKnown]   states and/or inputs and their values at the point (the others
+ *                                        keep the instance's current values); each at most once, finite
+ *                                        and inside the variable's [min, max]
+ *   nSeeds = K (0..ADV_N)                number of seed directions p_0..p_{K-1}
+ *   dvKnown[k * K + a]                   d known_k / d p_a
+ *   vParameter_ref[nParameter]           parameters the equations use (m ... r_by2_rear), each at most
+ *                                        once; their values are the instance's current ones
+ *   dvParameter[k * K + a]               d parameter_k / d p_a
+ *   vUnknown_ref[nUnknown]               derivatives (der(x) ...), outputs, states or inputs
+ *   vUnknown[k], dvUnknown[k * K + a]    value and derivative of unknown k along p_a: f_z dz/dp_a +
+ *                                        f_theta dtheta/dp_a (exact, by vector forward AD: one evaluation
+ *                                        of the model for all K directions)
+ *
+ * The instance's states, inputs and values are not changed. Refusals (STATUS_ERROR, logged, the
+ * instance enters its error state): wrong mode, NULL arrays, nSeeds > ADV_N, a known that is not a
+ * state or input (or given twice), a parameter reference that is not a parameter of the equations (or
+ * given twice), a point value or seed that is not finite or out of range, the model's own refusals
+ * (below v_min, singular extended mass matrix, non-finite), and a non-finite result. */
+Status instance_vector_directional_derivative(Instance *c, const char *fn, const unsigned vKnown_ref[],
+                                              size_t nKnown, const double vKnown[], size_t nSeeds,
+                                              const double dvKnown[], const unsigned vParameter_ref[],
+                                              size_t nParameter, const double dvParameter[],
+                                              const unsigned vUnknown_ref[], size_t nUnknown, double vUnknown[],
+                                              double dvUnknown[])
+{
+    char detail[300];
+    CHECK(c, fn, DERIVATIVE_MODES, ANY_INTERFACE);
+    if (nSeeds > ADV_N) {
+        snprintf(detail, sizeof detail, "nSeeds = %zu: at most %d seed directions", nSeeds, ADV_N);
+        return instance_fail(c, fn, detail);
+    }
+    const size_t K = nSeeds;
+    if (nKnown > 0) {
+        CHECK_NOT_NULL(c, fn, vKnown_ref);
+        CHECK_NOT_NULL(c, fn, vKnown);
+        if (K > 0) CHECK_NOT_NULL(c, fn, dvKnown);
+    }
+    if (nParameter > 0) {
+        CHECK_NOT_NULL(c, fn, vParameter_ref);
+        if (K > 0) CHECK_NOT_NULL(c, fn, dvParameter);
+    }
+    if (nUnknown > 0) {
+        CHECK_NOT_NULL(c, fn, vUnknown_ref);
+        CHECK_NOT_NULL(c, fn, vUnknown);
+        if (K > 0) CHECK_NOT_NULL(c, fn, dvUnknown);
+    }
+    for (size_t k = 0; k < nUnknown; k++) {
+        const unsigned vr = vUnknown_ref[k];
+        if (!ltcar_is_computed(vr) && state_index(vr) < 0 && input_index(vr) < 0) {
+            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
+                     (unsigned)vr);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    double y[LTCAR_NX], u[LTCAR_NU];
+    current_state_and_input(c, y, u);
+    adv z[LTCAR_NX + LTCAR_NU]; /* states, then inputs */
+    for (int i = 0; i < LTCAR_NX; i++) z[i] = adv_const(y[i]);
+    for (int i = 0; i < LTCAR_NU; i++) z[LTCAR_NX + i] = adv_const(u[i]);
+    int given[LTCAR_NX + LTCAR_NU] = {0};
+    for (size_t k = 0; k < nKnown; k++) {
+        const unsigned vr = vKnown_ref[k];
+        const int i = state_index(vr), j = input_index(vr);
+        if (i < 0 && j < 0) {
+            snprintf(detail, sizeof detail, "known value reference %u is not a continuous state or an input",
+                     (unsigned)vr);
+            return instance_fail(c, fn, detail);
+        }
+        const int slot = i >= 0 ? i : LTCAR_NX + j;
+        const VariableInfo *info = &VARIABLE_INFO[vr];
+        if (given[slot]) {
+            snprintf(detail, sizeof detail, "known %s is given twice (vKnown_ref[%zu])", info->name, k);
+            return instance_fail(c, fn, detail);
+        }
+        given[slot] = 1;
+        if (!isfinite(vKnown[k])) {
+            snprintf(detail, sizeof detail, "known %s = %g is not a finite number", info->name, vKnown[k]);
+            return instance_fail(c, fn, detail);
+        }
+        if (vKnown[k] < info->min || vKnown[k] > info->max) {
+            snprintf(detail, sizeof detail, "known %s = %.17g is outside its range [%g, %g]", info->name, vKnown[k],
+                     info->min, info->max);
+            return instance_fail(c, fn, detail);
+        }
+        z[slot].v = vKnown[k];
+        for (size_t a = 0; a < K; a++) {
+            const double d = dvKnown[k * K + a];
+            if (!isfinite(d)) {
+                snprintf(detail, sizeof detail, "seed dvKnown[%zu] (%s, direction %zu) is not finite", k * K + a,
+                         info->name, a);
+                return instance_fail(c, fn, detail);
+            }
+            z[slot].d[a] = d;
+        }
+    }
+    CarParameters p;
+    CarParametersV pv;
+    ltcar_parameters(c->s.real, c->s.integer, &p);
+    ltcar_parameters_vector(&p, &pv);
+    for (size_t k = 0; k < nParameter; k++) {
+        const unsigned vr = vParameter_ref[k];
+        adv *q = ltcar_parameter_field_v(&pv, vr);
+        if (!q) {
+            if (vr < N_REAL_VARIABLES + N_INTEGER_VARIABLES)
+                snprintf(detail, sizeof detail, "vParameter_ref[%zu] = %u (%s) is not a parameter of the model's "
+                         "equations (m ... r_by2_rear): no derivative with respect to it", k, (unsigned)vr,
+                         VARIABLE_INFO[vr].name);
+            else
+                snprintf(detail, sizeof detail, "vParameter_ref[%zu] = %u is not a value reference of this FMU", k,
+                         (unsigned)vr);
+            return instance_fail(c, fn, detail);
+        }
+        for (size_t j = 0; j < k; j++)
+            if (vParameter_ref[j] == vr) {
+                snprintf(detail, sizeof detail, "parameter %s is given twice (vParameter_ref[%zu])",
+                         VARIABLE_INFO[vr].name, k);
+                return instance_fail(c, fn, detail);
+            }
+        for (size_t a = 0; a < K; a++) {
+            const double d = dvParameter[k * K + a];
+            if (!isfinite(d)) {
+                snprintf(detail, sizeof detail, "seed dvParameter[%zu] (%s, direction %zu) is not finite",
+                         k * K + a, VARIABLE_INFO[vr].name, a);
+                return instance_fail(c, fn, detail);
+            }
+            q->d[a] = d;
+        }
+    }
+    CarEvaluationV e;
+    if (ltcar_evaluate_vector(&pv, z, z + LTCAR_NX, &e, c->message, sizeof c->message) != LTCAR_OK)
+        return report_model_failure(c, fn);
+    for (size_t k = 0; k < nUnknown; k++) {
+        const unsigned vr = vUnknown_ref[k];
+        const int i = state_index(vr), j = input_index(vr);
+        const adv *r = ltcar_field_v(&e, vr) ? ltcar_field_v(&e, vr) : i >= 0 ? &z[i] : &z[LTCAR_NX + j];
+        vUnknown[k] = r->v;
+        for (size_t a = 0; a < K; a++) dvUnknown[k * K + a] = r->d[a];
+    }
+    return STATUS_OK;
+}
+
+/* ===================================================================================================
+ * END vector directional derivatives
+ * =================================================================================================== */
+
 /* ------------------------------------------------------- Model Exchange */
 
 Status instance_enter_event_mode(Instance *c, const char *fn)

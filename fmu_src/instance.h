@@ -160,6 +160,14 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
                                               const double d2vKnown[], const unsigned vUnknown_ref[],
                                               size_t nUnknown, double vUnknown[], double dvUnknown[],
                                               double d2vUnknown[]);
+/* first derivatives along up to ADV_N directions in states, inputs and parameters at once, at an explicit
+ * point (ltcar_fmi2GetVectorDirectionalDerivative, documented in instance.c and docs/model.md) */
+Status instance_vector_directional_derivative(Instance *c, const char *fn, const unsigned vKnown_ref[],
+                                              size_t nKnown, const double vKnown[], size_t nSeeds,
+                                              const double dvKnown[], const unsigned vParameter_ref[],
+                                              size_t nParameter, const double dvParameter[],
+                                              const unsigned vUnknown_ref[], size_t nUnknown, double vUnknown[],
+                                              double dvUnknown[]);
 
 /* ---- Model Exchange */
 

@@ -1,4 +1,4 @@
-/* LT-CAR model: parameter checks, and the four compiled copies of the
+/* LT-CAR model: parameter checks, and the five compiled copies of the
  * equations in ltcar_model_body.h (see docs/model.md).
  */
 #include <math.h>
@@ -54,6 +54,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define VAL(x) ((x).v)
 #define TAN(x) ((x).d)
 #define EVALUATE ltcar_evaluate
+#include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation
 #include "ltcar_model_body.h"
 #undef SCALAR
@@ -63,6 +64,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef TAN
 #undef EVALUATE
 #undef EVALUATION
+#include "ltcar_model_parameters_undef.h"
 
 /* Values only */
 #define SCALAR double
@@ -71,6 +73,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define VAL(x) (x)
 #define TAN(x) ((void)(x), 0.0)
 #define EVALUATE ltcar_evaluate_values
+#include "ltcar_model_double_parameters.h"
 #define EVALUATION CarValues
 #include "ltcar_model_body.h"
 #undef SCALAR
@@ -80,6 +83,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef TAN
 #undef EVALUATE
 #undef EVALUATION
+#include "ltcar_model_parameters_undef.h"
 
 /* Exact second derivatives: scalar = (value, gradient, Hessian) in up to AD2_N parameters */
 #define SCALAR ad2
@@ -88,6 +92,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define VAL(x) ((x).s[AD2_V])
 #define TAN(x) ad2_largest_derivative(&(x)) /* in messages: the derivative that is not finite */
 #define EVALUATE ltcar_evaluate_second_order
+#include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation2
 #include "ltcar_model_body.h"
 #undef SCALAR
@@ -97,6 +102,7 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef TAN
 #undef EVALUATE
 #undef EVALUATION
+#include "ltcar_model_parameters_undef.h"
 
 /* The same over windowed second-order numbers (smaller, faster; results marked where they do not fit) */
 #define SCALAR ad2w
@@ -105,5 +111,48 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define VAL(x) ((x).s[AD2_V])
 #define TAN(x) ad2w_largest_derivative(&(x))
 #define EVALUATE ltcar_evaluate_second_order_windowed
+#include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation2w
 #include "ltcar_model_body.h"
+#undef SCALAR
+#undef S
+#undef FN
+#undef VAL
+#undef TAN
+#undef EVALUATE
+#undef EVALUATION
+#include "ltcar_model_parameters_undef.h"
+
+/* Vector forward mode (adv.h): ADV_N directions at once, the parameters differentiable too */
+#define SCALAR adv
+#define S(op) adv_##op
+#define FN(name) name##_adv
+#define VAL(x) ((x).v)
+#define TAN(x) adv_bad_tangent(x)
+#define EVALUATE ltcar_evaluate_vector
+#define EVALUATION CarEvaluationV
+#define PSCALAR adv
+#define PARAMS CarParametersV
+#define TIRES TireCoefficientsV
+#define P(op) adv_##op
+#define PS(q, x) adv_mul((q), (x))
+#define PC(q) (q)
+#define PADDC(x, q) adv_add((x), (q))
+#define PVAL(q) ((q).v)
+#define LINEAR_SOLVE adv_solve_linear_system /* values as the generic solve, tangents by A dz = drhs - dA z */
+#include "ltcar_model_body.h"
+#undef LINEAR_SOLVE
+
+void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv)
+{
+    pv->m = adv_const(p->m); pv->a = adv_const(p->a); pv->b = adv_const(p->b); pv->h = adv_const(p->h);
+    pv->I_zz = adv_const(p->I_zz); pv->I_xz = adv_const(p->I_xz); pv->g = adv_const(p->g);
+    const double *t[2] = {&p->front.d_x, &p->rear.d_x};
+    adv *tv[2] = {&pv->front.d_x, &pv->rear.d_x};
+    for (int k = 0; k < 2; k++)
+        for (int i = 0; i < LTCAR_TIRE_COEFFICIENTS; i++) tv[k][i] = adv_const(t[k][i]);
+    pv->v_min = p->v_min;
+    pv->det_tolerance = p->det_tolerance;
+    pv->variant = p->variant;
+    pv->loss_form = p->loss_form;
+}

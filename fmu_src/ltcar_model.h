@@ -12,6 +12,7 @@
 #include <stddef.h>
 #include "ad.h"
 #include "ad2.h"
+#include "adv.h"
 
 typedef enum {
     LTCAR_VARIANT_LT_CAR = 1,  /* Pacejka tires, normal loads from the extended mass matrix */
@@ -24,25 +25,31 @@ typedef enum {
     LTCAR_LOSS_PRINTED = 2   /* B = r1 / (1 + r2^2 s^2), as printed in Appendix A */
 } LtcarLossForm;
 
-/* Appendix A: Magic Formula coefficients of one tire */
-typedef struct {
-    double d_x, c_x, b_x, e_x, c_xbeta, r_bx1, r_bx2;
-    double d_y, c_y, b_y, e_y, c_ykappa, r_by1, r_by2;
-} TireCoefficients;
+/* Appendix A: Magic Formula coefficients of one tire, for a scalar type T (double, or adv for parameters
+ * that carry tangents) */
+#define LTCAR_TIRE_FIELDS(T)                         \
+    T d_x, c_x, b_x, e_x, c_xbeta, r_bx1, r_bx2;      \
+    T d_y, c_y, b_y, e_y, c_ykappa, r_by1, r_by2;
+enum { LTCAR_TIRE_COEFFICIENTS = 14 };
 
-typedef struct {
-    double m, a, b, h, I_zz, I_xz, g;
-    TireCoefficients front, rear;
-    double v_min;         /* smallest admissible contact-point longitudinal speed */
-    double det_tolerance; /* smallest admissible (a+b+h(mu_fx-mu_rx))/(a+b) */
-    LtcarVariant variant;
+#define LTCAR_PARAMETER_FIELDS(T, TIRES)                                                     \
+    T m, a, b, h, I_zz, I_xz, g;                                                             \
+    TIRES front, rear;                                                                       \
+    double v_min;         /* smallest admissible contact-point longitudinal speed */         \
+    double det_tolerance; /* smallest admissible (a+b+h(mu_fx-mu_rx))/(a+b) */               \
+    LtcarVariant variant;                                                                    \
     LtcarLossForm loss_form;
-} CarParameters;
+
+typedef struct { LTCAR_TIRE_FIELDS(double) } TireCoefficients;
+typedef struct { LTCAR_PARAMETER_FIELDS(double, TireCoefficients) } CarParameters;
+/* the same parameters as vector forward-mode numbers (adv.h): derivatives with respect to them */
+typedef struct { LTCAR_TIRE_FIELDS(adv) } TireCoefficientsV;
+typedef struct { LTCAR_PARAMETER_FIELDS(adv, TireCoefficientsV) } CarParametersV;
 
 enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 /* state order: x, y, psi, v_x, v_y, psi_dot; input order: delta, kappa_front, kappa_rear */
 
-/* Results of one evaluation, for a scalar type T (ad, double, ad2 or ad2w) */
+/* Results of one evaluation, for a scalar type T (ad, double, ad2, ad2w or adv) */
 #define LTCAR_EVALUATION_FIELDS(T)                                                  \
     T der[LTCAR_NX];                                                                \
     T v, beta, a_x, a_y;                                                            \
@@ -58,6 +65,7 @@ typedef struct { LTCAR_EVALUATION_FIELDS(ad) } CarEvaluation; /* values and tang
 typedef struct { LTCAR_EVALUATION_FIELDS(double) } CarValues; /* values only */
 typedef struct { LTCAR_EVALUATION_FIELDS(ad2) } CarEvaluation2; /* values, first and second derivatives */
 typedef struct { LTCAR_EVALUATION_FIELDS(ad2w) } CarEvaluation2w; /* the same, windowed numbers (ad2.h) */
+typedef struct { LTCAR_EVALUATION_FIELDS(adv) } CarEvaluationV; /* values and ADV_N tangents (adv.h) */
 _Static_assert(AD2_N == LTCAR_NX + LTCAR_NU, "second-order numbers carry one parameter per state and input");
 
 typedef enum {
@@ -97,5 +105,14 @@ LtcarResult ltcar_evaluate_second_order(const CarParameters *p, const ad2 state[
 LtcarResult ltcar_evaluate_second_order_windowed(const CarParameters *p, const ad2w state[LTCAR_NX],
                                                  const ad2w input[LTCAR_NU], CarEvaluation2w *out,
                                                  char *msg, size_t msglen);
+
+/* The same model over vector forward-mode numbers (adv.h) with the parameters as such numbers too: the
+ * tangents of the results are the derivatives along ADV_N directions in (state, input, parameters)
+ * at once (exact to round-off). Same values, refusals and messages. */
+LtcarResult ltcar_evaluate_vector(const CarParametersV *p, const adv state[LTCAR_NX], const adv input[LTCAR_NU],
+                                  CarEvaluationV *out, char *msg, size_t msglen);
+
+/* The parameters p as vector numbers without tangents (seed them afterwards) */
+void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv);
 
 #endif

@@ -13,29 +13,29 @@
  * at body coordinates (b, 0, -h), the front contact point at (a + b, 0, 0).
  */
 /* Appendix A, pure slip: d sin{c atan[B s - e (B s - atan(B s))]} */
-static SCALAR FN(magic_formula_pure)(double d, double c, double B, double e, SCALAR s)
+static SCALAR FN(magic_formula_pure)(PSCALAR d, PSCALAR c, PSCALAR B, PSCALAR e, SCALAR s)
 {
-    SCALAR Bs = S(scale)(B, s);
-    SCALAR inner = S(sub)(Bs, S(scale)(e, S(sub)(Bs, S(atan)(Bs))));
-    return S(scale)(d, S(sin)(S(scale)(c, S(atan)(inner))));
+    SCALAR Bs = PS(B, s);
+    SCALAR inner = S(sub)(Bs, PS(e, S(sub)(Bs, S(atan)(Bs))));
+    return PS(d, S(sin)(PS(c, S(atan)(inner))));
 }
 
 /* Appendix A, combined-slip loss function: cos[c atan(s B)] with
  * B = r1 / sqrt(1 + r2^2 o^2) (standard Magic Formula, docs/paper-errata.md E10)
  * or B = r1 / (1 + r2^2 o^2) (the printed form). s is the slip of the other
  * direction, o the slip of the force's own direction. */
-static SCALAR FN(combined_slip_loss)(double c, double r1, double r2, SCALAR s, SCALAR o, LtcarLossForm form)
+static SCALAR FN(combined_slip_loss)(PSCALAR c, PSCALAR r1, PSCALAR r2, SCALAR s, SCALAR o, LtcarLossForm form)
 {
-    SCALAR q = S(addc)(S(scale)(r2 * r2, S(sq)(o)), 1.0);
-    SCALAR B = (form == LTCAR_LOSS_PRINTED) ? S(div)(S(const)(r1), q)
-                                        : S(div)(S(const)(r1), S(sqrt)(q));
-    return S(cos)(S(scale)(c, S(atan)(S(mul)(s, B))));
+    SCALAR q = S(addc)(PS(P(mul)(r2, r2), S(sq)(o)), 1.0);
+    SCALAR B = (form == LTCAR_LOSS_PRINTED) ? S(div)(PC(r1), q)
+                                        : S(div)(PC(r1), S(sqrt)(q));
+    return S(cos)(PS(c, S(atan)(S(mul)(s, B))));
 }
 
 /* Force coefficients mu_x, mu_y of one tire in its own frame, so that
  * f_x = -f_z mu_x, f_y = -f_z mu_y (Section II-A). The lateral force opposes
  * the lateral slip (docs/paper-errata.md E9): mu_y = -f_y0(beta) g_y(kappa, beta). */
-static void FN(tire_force_coefficients)(const TireCoefficients *t, LtcarVariant variant,
+static void FN(tire_force_coefficients)(const TIRES *t, LtcarVariant variant,
                                     LtcarLossForm form, SCALAR kappa, SCALAR beta, SCALAR *mu_x, SCALAR *mu_y)
 {
     SCALAR fx0 = FN(magic_formula_pure)(t->d_x, t->c_x, t->b_x, t->e_x, kappa);
@@ -45,7 +45,7 @@ static void FN(tire_force_coefficients)(const TireCoefficients *t, LtcarVariant 
          * curve f_x0(kappa) (Fig. 2a has no linear approximation), and the two
          * decoupled (no combined-slip loss functions). */
         *mu_x = fx0;
-        *mu_y = S(scale)(-t->d_y * t->c_y * t->b_y, beta);
+        *mu_y = PS(P(mul)(P(mul)(P(neg)(t->d_y), t->c_y), t->b_y), beta);
         return;
     }
     SCALAR fy0 = FN(magic_formula_pure)(t->d_y, t->c_y, t->b_y, t->e_y, beta);
@@ -69,6 +69,7 @@ static LtcarResult FN(not_finite)(const char *name, SCALAR x, char *msg, size_t 
 
 /* Solves A z = rhs (n <= 5) by Gaussian elimination with partial pivoting
  * on the values; the tangents follow exactly. Returns the determinant. */
+#ifndef LINEAR_SOLVE
 static SCALAR FN(solve_linear_system)(int n, SCALAR A[5][5], SCALAR rhs[5], SCALAR z[5])
 {
     SCALAR det = S(const)(1.0);
@@ -99,12 +100,15 @@ static SCALAR FN(solve_linear_system)(int n, SCALAR A[5][5], SCALAR rhs[5], SCAL
     }
     return det;
 }
+#define LINEAR_SOLVE FN(solve_linear_system)
+#define LINEAR_SOLVE_GENERIC
+#endif
 
-LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
+LtcarResult EVALUATE(const PARAMS *p, const SCALAR state[LTCAR_NX],
                            const SCALAR input[LTCAR_NU], EVALUATION *out,
                            char *msg, size_t msglen)
 {
-    const double m = p->m, a = p->a, b = p->b, h = p->h, L = p->a + p->b;
+    const PSCALAR m = p->m, a = p->a, b = p->b, h = p->h, L = P(add)(p->a, p->b);
     const SCALAR psi = state[2], v_x = state[3], v_y = state[4], yaw_rate = state[5];
     const SCALAR delta = input[0], kappa_front = input[1], kappa_rear = input[2];
 
@@ -116,7 +120,7 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
     }
     /* Front contact-point velocity: body frame (v_x, v_y + L psi_dot), then in the steered wheel frame */
     const SCALAR c_d = S(cos)(delta), s_d = S(sin)(delta);
-    const SCALAR v_fy_body = S(add)(v_y, S(scale)(L, yaw_rate));
+    const SCALAR v_fy_body = S(add)(v_y, PS(L, yaw_rate));
     const SCALAR v_fx_wheel = S(add)(S(mul)(c_d, v_x), S(mul)(s_d, v_fy_body));
     const SCALAR v_fy_wheel = S(sub)(S(mul)(c_d, v_fy_body), S(mul)(s_d, v_x));
     if (!(VAL(v_fx_wheel) >= p->v_min)) {
@@ -140,31 +144,31 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
      * vertical force balance (the holonomic contact constraints). */
     const SCALAR yaw_rate_sq = S(sq)(yaw_rate);
     SCALAR A[5][5], rhs[5], z[5];
-    A[0][0] = S(const)(m); A[0][1] = S(const)(0); A[0][2] = S(const)(0); A[0][3] = mu_fx_b; A[0][4] = mu_rx;
-    A[1][0] = S(const)(0); A[1][1] = S(const)(m); A[1][2] = S(const)(m * b); A[1][3] = mu_fy_b; A[1][4] = mu_ry;
-    A[2][0] = S(const)(0); A[2][1] = S(const)(m * b); A[2][2] = S(const)(p->I_zz + m * b * b);
-    A[2][3] = S(scale)(L, mu_fy_b); A[2][4] = S(const)(0);
-    rhs[0] = S(add)(S(scale)(m * b, yaw_rate_sq), S(scale)(m, S(mul)(v_y, yaw_rate))); /* -(-m b psi'^2 - m v_y psi') */
-    rhs[1] = S(scale)(-m, S(mul)(v_x, yaw_rate));                                      /* -(m v_x psi') */
-    rhs[2] = S(scale)(-m * b, S(mul)(v_x, yaw_rate));                                  /* -(m b v_x psi') */
+    A[0][0] = PC(m); A[0][1] = S(const)(0); A[0][2] = S(const)(0); A[0][3] = mu_fx_b; A[0][4] = mu_rx;
+    A[1][0] = S(const)(0); A[1][1] = PC(m); A[1][2] = PC(P(mul)(m, b)); A[1][3] = mu_fy_b; A[1][4] = mu_ry;
+    A[2][0] = S(const)(0); A[2][1] = PC(P(mul)(m, b)); A[2][2] = PC(P(add)(p->I_zz, P(mul)(P(mul)(m, b), b)));
+    A[2][3] = PS(L, mu_fy_b); A[2][4] = S(const)(0);
+    rhs[0] = S(add)(PS(P(mul)(m, b), yaw_rate_sq), PS(m, S(mul)(v_y, yaw_rate))); /* -(-m b psi'^2 - m v_y psi') */
+    rhs[1] = PS(P(neg)(m), S(mul)(v_x, yaw_rate));                                    /* -(m v_x psi') */
+    rhs[2] = PS(P(mul)(P(neg)(m), b), S(mul)(v_x, yaw_rate));                                /* -(m b v_x psi') */
     if (p->variant == LTCAR_VARIANT_BICYCLE) {
         /* Appendix B: first three rows of (12) with the static normal loads */
         for (int j = 0; j < 5; j++) { A[3][j] = S(const)(j == 3); A[4][j] = S(const)(j == 4); }
-        rhs[3] = S(const)(-m * p->g * b / L);
-        rhs[4] = S(const)(-m * p->g * a / L);
+        rhs[3] = PC(P(div)(P(mul)(P(mul)(P(neg)(m), p->g), b), L));
+        rhs[4] = PC(P(div)(P(mul)(P(mul)(P(neg)(m), p->g), a), L));
     } else {
         A[3][0] = S(const)(0); A[3][1] = S(const)(0); A[3][2] = S(const)(0); A[3][3] = S(const)(-1); A[3][4] = S(const)(-1);
-        A[4][0] = S(const)(-m * h); A[4][1] = S(const)(0); A[4][2] = S(const)(0); A[4][3] = S(const)(L); A[4][4] = S(const)(0);
-        rhs[3] = S(const)(m * p->g);                                          /* -(-m g) */
+        A[4][0] = PC(P(mul)(P(neg)(m), h)); A[4][1] = S(const)(0); A[4][2] = S(const)(0); A[4][3] = PC(L); A[4][4] = S(const)(0);
+        rhs[3] = PC(P(mul)(m, p->g));                                        /* -(-m g) */
         /* -((I_xz + m h b) psi'^2 + m h v_y psi' + m g b) */
-        rhs[4] = S(neg)(S(addc)(S(add)(S(scale)(p->I_xz + m * h * b, yaw_rate_sq),
-                                       S(scale)(m * h, S(mul)(v_y, yaw_rate))), m * p->g * b));
+        rhs[4] = S(neg)(PADDC(S(add)(PS(P(add)(p->I_xz, P(mul)(P(mul)(m, h), b)), yaw_rate_sq),
+                                     PS(P(mul)(m, h), S(mul)(v_y, yaw_rate))), P(mul)(P(mul)(m, p->g), b)));
     }
-    const SCALAR det = FN(solve_linear_system)(5, A, rhs, z);
+    const SCALAR det = LINEAR_SOLVE(5, A, rhs, z);
 
     /* Theorem 2.5: det = m^2 I_zz (a + b + h (mu_fx - mu_rx)); refuse near zero */
     if (p->variant != LTCAR_VARIANT_BICYCLE) {
-        const double det_relative = VAL(det) / (m * m * p->I_zz * L);
+        const double det_relative = VAL(det) / (PVAL(m) * PVAL(m) * PVAL(p->I_zz) * PVAL(L));
         if (!(det_relative >= p->det_tolerance) || !isfinite(VAL(det))) {
             snprintf(msg, msglen, "singular extended mass matrix (Theorem 2.5): (a+b+h(mu_fx-mu_rx))/(a+b) = %g "
                      "is below det_tolerance = %g (mu_fx = %g, mu_rx = %g, body frame)",
@@ -229,3 +233,7 @@ LtcarResult EVALUATE(const CarParameters *p, const SCALAR state[LTCAR_NX],
 #undef REQUIRE_FINITE
     return LTCAR_OK;
 }
+#ifdef LINEAR_SOLVE_GENERIC
+#undef LINEAR_SOLVE
+#undef LINEAR_SOLVE_GENERIC
+#endif

@@ -84,6 +84,41 @@ const ad2w *ltcar_field2w(const CarEvaluation2w *e, unsigned vr)
     }
 }
 
+const adv *ltcar_field_v(const CarEvaluationV *e, unsigned vr)
+{
+    switch (vr) {
+#define X(ref, field) case ref: return &e->field;
+    COMPUTED_VARIABLES(X)
+#undef X
+    default: return NULL;
+    }
+}
+
+adv *ltcar_parameter_field_v(CarParametersV *p, unsigned vr)
+{
+    switch (vr) {
+    case VR_m: return &p->m;
+    case VR_a: return &p->a;
+    case VR_b: return &p->b;
+    case VR_h: return &p->h;
+    case VR_I_zz: return &p->I_zz;
+    case VR_I_xz: return &p->I_xz;
+    case VR_g: return &p->g;
+#define TIRE(axle)                                                                                          \
+    case VR_d_x_##axle: return &p->axle.d_x; case VR_c_x_##axle: return &p->axle.c_x;                      \
+    case VR_b_x_##axle: return &p->axle.b_x; case VR_e_x_##axle: return &p->axle.e_x;                      \
+    case VR_c_xbeta_##axle: return &p->axle.c_xbeta; case VR_r_bx1_##axle: return &p->axle.r_bx1;          \
+    case VR_r_bx2_##axle: return &p->axle.r_bx2; case VR_d_y_##axle: return &p->axle.d_y;                  \
+    case VR_c_y_##axle: return &p->axle.c_y; case VR_b_y_##axle: return &p->axle.b_y;                      \
+    case VR_e_y_##axle: return &p->axle.e_y; case VR_c_ykappa_##axle: return &p->axle.c_ykappa;            \
+    case VR_r_by1_##axle: return &p->axle.r_by1; case VR_r_by2_##axle: return &p->axle.r_by2;
+    TIRE(front)
+    TIRE(rear)
+#undef TIRE
+    default: return NULL;
+    }
+}
+
 void ltcar_step_settings(const double real[N_REAL_VARIABLES], double *rel_tol, double *max_step)
 {
     *rel_tol = real[VR_cs_rel_tol];

@@ -33,6 +33,12 @@ int ltcar_is_computed(unsigned vr);
 /* The field of a second-order evaluation (full or windowed numbers) holding variable vr; NULL if none */
 const ad2 *ltcar_field2(const CarEvaluation2 *e, unsigned vr);
 const ad2w *ltcar_field2w(const CarEvaluation2w *e, unsigned vr);
+/* The field of a vector evaluation (adv.h) holding variable vr; NULL if none */
+const adv *ltcar_field_v(const CarEvaluationV *e, unsigned vr);
+/* The field of the vector parameters holding parameter vr, for the parameters the model's equations use
+ * (m ... r_by2_rear); NULL for any other variable (v_min and det_tolerance are thresholds of refusals,
+ * cs_rel_tol and cs_max_step settings of the Co-Simulation integrator, neither has a derivative) */
+adv *ltcar_parameter_field_v(CarParametersV *p, unsigned vr);
 
 /* Relative tolerance and largest step of the Co-Simulation integrator */
 void ltcar_step_settings(const double real[N_REAL_VARIABLES], double *rel_tol, double *max_step);

@@ -17,7 +17,15 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, DIFFERENCES, CaseData, CaseResponse, loaded_fmu, respond
+from harness.calibration.sensitivity import (
+    DEFAULT_SUBSTEPS,
+    DIFFERENCES,
+    PARAMETER_DERIVATIVES,
+    CaseData,
+    CaseResponse,
+    loaded_fmu,
+    respond,
+)
 from harness.calibration.solver import CalibrationError, Confidence, LmResult, confidence, determined, levenberg_marquardt
 from harness.calibration.sweep import SerialExecutor, run_all
 from harness.fmi import STATE_NAMES
@@ -79,6 +87,7 @@ class CalibrationProblem:
     substeps: int = DEFAULT_SUBSTEPS
     sensitivity_substeps: int | None = None
     differences: str = "forward"              # F_p by forward or central differences (sensitivity.respond)
+    parameter_derivatives: str = "auto"       # exact F_p where the FMU can ("auto"), or always "differences"
     simulations: int = 0
     sensitivity_runs: int = 0
     last_failures: list[str] = field(default_factory=list)
@@ -92,7 +101,8 @@ class CalibrationProblem:
 
     def responses(self, values: np.ndarray, executor=None, sensitivities: bool = True) -> list[CaseResponse]:
         task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
-                                 sensitivities, self.substeps, self.sensitivity_substeps, self.differences)
+                                 sensitivities, self.substeps, self.sensitivity_substeps, self.differences,
+                                 self.parameter_derivatives)
         out = run_all(executor or SerialExecutor(), task, self.cases)
         self.simulations += sum(1 for r in out if r.simulated)    # a trial's trajectory reused is not simulated again
         self.sensitivity_runs += len(self.cases) if sensitivities else 0
@@ -117,16 +127,18 @@ class CalibrationProblem:
         return r, (np.concatenate(Js) if Js else None)
 
 
-def _case_task(fmu, parameters, names, signals, sensitivities, substeps, sensitivity_substeps, differences, case):
+def _case_task(fmu, parameters, names, signals, sensitivities, substeps, sensitivity_substeps, differences,
+               parameter_derivatives, case):
     return respond(fmu, parameters, names, case, signals, sensitivities=sensitivities, substeps=substeps,
-                   sensitivity_substeps=sensitivity_substeps, differences=differences)
+                   sensitivity_substeps=sensitivity_substeps, differences=differences,
+                   parameter_derivatives=parameter_derivatives)
 
 
 def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[str, float], names: Sequence[str],
                   bounds: Mapping[str, tuple[float, float]] | None = None, signals: Sequence[str] = DEFAULT_SIGNALS,
                   start: Mapping[str, float] | None = None, default_bounds: tuple[float, float] = (0.5, 1.5),
                   substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None,
-                  differences: str = "forward") -> CalibrationProblem:
+                  differences: str = "forward", parameter_derivatives: str = "auto") -> CalibrationProblem:
     """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value."""
     names = tuple(names)
     if not cases:
@@ -177,8 +189,11 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
                                f"{sensitivity_substeps}")
     if differences not in DIFFERENCES:
         raise CalibrationError(f"parameter differences {differences!r}: expected one of {', '.join(DIFFERENCES)}")
+    if parameter_derivatives not in PARAMETER_DERIVATIVES:
+        raise CalibrationError(f"parameter derivatives {parameter_derivatives!r}: expected one of "
+                               f"{', '.join(PARAMETER_DERIVATIVES)}")
     return CalibrationProblem(fmu, list(cases), base, names, np.array(lower), np.array(upper), signals, weights,
-                              substeps, sensitivity_substeps, differences)
+                              substeps, sensitivity_substeps, differences, parameter_derivatives)
 
 
 @dataclass

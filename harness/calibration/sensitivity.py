@@ -44,6 +44,7 @@ from harness.fmi import INPUT_NAMES, STATE_NAMES, FmuError, LoadedFmu
 
 DEFAULT_SUBSTEPS = 8
 DIFFERENCES = ("forward", "central")
+PARAMETER_DERIVATIVES = ("auto", "differences")   # exact where the FMU can, or always differences in p
 FD_REL_STEP = 1e-5       # central differences in p: truncation ~ (1e-5)^2, rounding ~ 1e-16 / 1e-5
 FORWARD_REL_STEP = 2e-8  # forward differences in p: truncation ~ 2e-8, rounding ~ 1e-16 / 2e-8 (~ sqrt(eps))
 
@@ -92,6 +93,7 @@ class CaseResponse:
     dy_dp: np.ndarray | None = None       # (n, len(signals), len(parameters))
     failure: str | None = None            # the FMU's refusal (this trial's parameters), or None
     evaluations: int = 0                  # whole-grid passes: the simulation (0 if reused) + 1 per perturbed instance
+                                          # (+ 1 for the exact pass of the vector entry point instead)
     simulated: bool = True                # False when the trajectory of the same trial was reused
 
 
@@ -153,7 +155,7 @@ def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[n
 def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], case: CaseData,
             signals: Sequence[str], sensitivities: bool = True, substeps: int = DEFAULT_SUBSTEPS,
             rel_step: float | None = None, sensitivity_substeps: int | None = None,
-            differences: str = "forward") -> CaseResponse:
+            differences: str = "forward", parameter_derivatives: str = "auto") -> CaseResponse:
     """The response of one case for one parameter set (a picklable task for an executor).
 
     A parameter set the FMU refuses (at initialization or anywhere along the trajectory) gives a
@@ -168,9 +170,15 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
 
     differences: F_p (and g_p) by "forward" differences (one perturbed instance per parameter, the base
     increment from the same pass; relative step FORWARD_REL_STEP, ~1e-8 relative error) or "central"
-    (two per parameter, FD_REL_STEP, ~1e-10): forward costs about 30 % less per Jacobian."""
+    (two per parameter, FD_REL_STEP, ~1e-10): forward costs about 30 % less per Jacobian.
+
+    parameter_derivatives: "auto" (default) takes F_p and g_p exactly from the FMU's vector entry point
+    ltcar_fmi2GetVectorDirectionalDerivative where it exports one (then `differences` and `rel_step` do
+    not apply); "differences" always uses the FMI 2.0 path above (any FMU)."""
     if differences not in DIFFERENCES:
         raise ValueError(f"differences must be one of {DIFFERENCES}, got {differences!r}")
+    if parameter_derivatives not in PARAMETER_DERIVATIVES:
+        raise ValueError(f"parameter_derivatives must be one of {PARAMETER_DERIVATIVES}, got {parameter_derivatives!r}")
     central = differences == "central"
     if rel_step is None:
         rel_step = FD_REL_STEP if central else FORWARD_REL_STEP
@@ -180,7 +188,7 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
     names = tuple(names)
     try:
         return _respond(loaded, dict(parameters), names, case, signals, sensitivities, substeps, rel_step,
-                        sensitivity_substeps or substeps, central)
+                        sensitivity_substeps or substeps, central, parameter_derivatives == "auto")
     except ModelEvaluationError as exc:
         return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {_with_time(str(exc), case, substeps)}")
     except FmuError as exc:  # e.g. a parameter outside the FMU's range, refused at initialization
@@ -189,7 +197,7 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
 
 def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, ...], case: CaseData,
              signals: tuple[str, ...], sensitivities: bool, substeps: int, rel_step: float,
-             sens_substeps: int, central: bool = True) -> CaseResponse:
+             sens_substeps: int, central: bool = True, exact: bool = True) -> CaseResponse:
     if substeps < 1 or sens_substeps < 1 or substeps % sens_substeps:
         raise ValueError(f"sensitivity substeps {sens_substeps} must divide the substeps {substeps}")
     h, U = substep_grid(case.time, case.inputs, substeps)
@@ -219,6 +227,15 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
         h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
                    np.ascontiguousarray(U[::stride]))
     npar = len(names)
+    if exact and model.exact_parameter_derivatives and npar <= 32:
+        # S_{j+1} = F_x S_j + F_p and dy/dp = g_x S + g_p exactly, one FMU call per RK4 stage (or point)
+        S = model.exact_sensitivities(h, X[:-1], U, names)[::sens_substeps]   # (n_c, nx, npar)
+        dy = np.empty((len(Xc), len(signals), npar))
+        if out_names:
+            _, dYo = model.output_sensitivities(Xc, Uc, out_names, S, names)
+        for j, s in enumerate(signals):
+            dy[:, j, :] = S[:, state_idx[s], :] if s in state_idx else dYo[:, out_names.index(s), :]
+        return CaseResponse(case.name, signals, y, dy, evaluations=evaluations + 1, simulated=simulated)
     dp = np.array([rel_step * max(abs(float(parameters[n])), 1e-8) for n in names])
     perturbed = []
     slot = 1

@@ -6,7 +6,11 @@
  * second derivatives of that map: exact when the FMU exports the LT-CAR
  * extension ltcar_fmi2GetSecondDirectionalDerivative (the model's first and
  * second derivatives at the four stage points, chained through the stages),
- * otherwise differences of exact first derivatives.
+ * otherwise differences of exact first derivatives. Forward sensitivities of
+ * the map with respect to parameters: exact when the FMU exports the LT-CAR
+ * extension ltcar_fmi2GetVectorDirectionalDerivative (one call per RK4 stage
+ * for all parameters), otherwise F_x S exact and F_p by differences of the
+ * one-step map against instances with one parameter perturbed.
  *
  * The discretization: x_{k+1} = F(x_k, u_k; h_k), one classical RK4 step
  * with the input held constant over [t_k, t_{k+1}).
@@ -28,6 +32,11 @@ typedef int (*get_dir_der_fn)(void *, const unsigned int *, size_t, const unsign
  * first- and second-order seeds, unknowns (vr, n), their values, first and second derivatives */
 typedef int (*get_second_dir_der_fn)(void *, const unsigned int *, size_t, const double *, size_t, const double *,
                                      const double *, const unsigned int *, size_t, double *, double *, double *);
+/* ltcar_fmi2GetVectorDirectionalDerivative (docs/model.md): component, knowns (vr, n, values), nSeeds, their
+ * seeds, parameters (vr, n, seeds), unknowns (vr, n), their values and derivatives */
+typedef int (*get_vector_dir_der_fn)(void *, const unsigned int *, size_t, const double *, size_t, const double *,
+                                     const unsigned int *, size_t, const double *, const unsigned int *, size_t,
+                                     double *, double *);
 
 #define PK_MAX 32
 #define PK_MAXZ (2 * PK_MAX)
@@ -44,7 +53,10 @@ typedef struct {
     const unsigned int *vr_known; /* nx state then nu input value references */
     const double *zlo, *zhi;      /* nx + nu bounds (min/max of the variables, +-inf if none) */
     get_second_dir_der_fn get_dd2; /* NULL unless the FMU exports ltcar_fmi2GetSecondDirectionalDerivative */
+    get_vector_dir_der_fn get_vdd; /* NULL unless the FMU exports ltcar_fmi2GetVectorDirectionalDerivative */
 } pk_ctx;
+
+#define PK_VDD_MAXK 8 /* seed directions the vector entry point takes at most */
 
 #define PK_DD2_MAXZ 9 /* seed directions the second-derivative entry point takes at most */
 
@@ -227,6 +239,89 @@ int pk_sensitivities(const pk_ctx *c, const pk_ctx *pc, int npar, int central, c
                 for (int s = 0; s < 4; s++) t += w[s] * dk[(s * npar + a) * nx + i];
                 Sn[i * npar + a] = Sk[i * npar + a] + hk / 6.0 * t + (dplus[i] - dminus[i]) / step;
             }
+        }
+    }
+    return 0;
+}
+
+/* The same sensitivities, exactly, through the FMU's vector entry point (c->get_vdd, seeds on parameters):
+ * direction a moves parameter vr_p[a] by 1 and the stage point by its tangent, so one call per stage gives
+ *   dk_s[:, a] = f_x(y_s, u) (S_k[:, a] + c_s h dk_{s-1}[:, a]) + f_p(y_s, u)[:, a],
+ * and S_{k+1} = S_k + h/6 sum_s w_s dk_s is F_x S_k + F_p to round-off (the derivative of the very RK4 map
+ * that is iterated). Up to PK_VDD_MAXK parameters per call; more are taken in chunks. Returns 0, -1 on bad
+ * sizes or a missing entry point, or 1 + k at a refusal at grid index k. */
+int pk_sensitivities_exact(const pk_ctx *c, int npar, const unsigned int *vr_p, int n, const double *h,
+                           const double *X, const double *U, double *S)
+{
+    const int nx = c->nx, nu = c->nu, nz = nx + nu;
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
+    static const double w[4] = {1.0, 2.0, 2.0, 1.0};
+    double z[PK_MAXZ], ks[4 * PK_MAX], seed[PK_MAXZ * PK_VDD_MAXK], pseed[PK_VDD_MAXK * PK_VDD_MAXK];
+    double dk[4 * PK_MAX * PK_VDD_MAXK]; /* (stage, row, direction) */
+    if (!c->get_vdd || npar < 1 || npar > PK_MAX || nx > PK_MAX || nz > PK_MAXZ) return -1;
+    memset(S, 0, sizeof(double) * (size_t)nx * (size_t)npar);
+    for (int k = 0; k < n; k++) {
+        const double *x = X + (size_t)k * nx, *u = U + (size_t)k * nu, *Sk = S + (size_t)k * nx * npar;
+        double *Sn = S + (size_t)(k + 1) * nx * npar, hk = h[k];
+        for (int a0 = 0; a0 < npar; a0 += PK_VDD_MAXK) {
+            const int K = npar - a0 < PK_VDD_MAXK ? npar - a0 : PK_VDD_MAXK;
+            for (int a = 0; a < K; a++)
+                for (int b = 0; b < K; b++) pseed[a * K + b] = a == b ? 1.0 : 0.0;
+            for (int j = 0; j < nu; j++) {
+                z[nx + j] = u[j];
+                for (int a = 0; a < K; a++) seed[(nx + j) * K + a] = 0.0;
+            }
+            for (int s = 0; s < 4; s++) {
+                const double *kprev = s ? ks + (s - 1) * nx : NULL, *dprev = s ? dk + (s - 1) * nx * K : NULL;
+                for (int i = 0; i < nx; i++) {
+                    z[i] = x[i] + (s ? frac[s] * hk * kprev[i] : 0.0);
+                    for (int a = 0; a < K; a++)
+                        seed[i * K + a] = Sk[i * npar + a0 + a] + (s ? frac[s] * hk * dprev[i * K + a] : 0.0);
+                }
+                if (c->get_vdd(c->component, c->vr_known, (size_t)nz, z, (size_t)K, seed, vr_p + a0, (size_t)K, pseed,
+                               c->vr_der, (size_t)nx, ks + s * nx, dk + s * nx * K) > 1)
+                    return 1 + k;
+                if (!finite_all(ks + s * nx, nx) || !finite_all(dk + s * nx * K, nx * K)) return 1 + k;
+            }
+            for (int i = 0; i < nx; i++)
+                for (int a = 0; a < K; a++) {
+                    double t = 0.0;
+                    for (int s = 0; s < 4; s++) t += w[s] * dk[(s * nx + i) * K + a];
+                    Sn[i * npar + a0 + a] = Sk[i * npar + a0 + a] + hk / 6.0 * t;
+                }
+        }
+    }
+    return 0;
+}
+
+/* Outputs and their parameter sensitivities at n points, exactly (c->get_vdd): Y[k] (nout) the outputs
+ * vr_out at (X[k], U[k]) and dY[k] (nout, npar) = g_x S[k] + g_p, S (n, nx, npar) the state sensitivities.
+ * Returns 0, -1 on bad sizes or a missing entry point, or 1 + k at a refusal at point k. */
+int pk_output_sensitivities(const pk_ctx *c, int npar, const unsigned int *vr_p, int nout, const unsigned int *vr_out,
+                            int n, const double *X, const double *U, const double *S, double *Y, double *dY)
+{
+    const int nx = c->nx, nu = c->nu, nz = nx + nu;
+    double z[PK_MAXZ], seed[PK_MAXZ * PK_VDD_MAXK], pseed[PK_VDD_MAXK * PK_VDD_MAXK];
+    double dy[PK_MAX * PK_VDD_MAXK];
+    if (!c->get_vdd || npar < 1 || npar > PK_MAX || nx > PK_MAX || nz > PK_MAXZ || nout < 1 || nout > PK_MAX)
+        return -1;
+    for (int k = 0; k < n; k++) {
+        const double *Sk = S + (size_t)k * nx * npar;
+        double *dYk = dY + (size_t)k * nout * npar;
+        for (int i = 0; i < nx; i++) z[i] = X[(size_t)k * nx + i];
+        for (int j = 0; j < nu; j++) z[nx + j] = U[(size_t)k * nu + j];
+        for (int a0 = 0; a0 < npar; a0 += PK_VDD_MAXK) {
+            const int K = npar - a0 < PK_VDD_MAXK ? npar - a0 : PK_VDD_MAXK;
+            for (int a = 0; a < K; a++)
+                for (int b = 0; b < K; b++) pseed[a * K + b] = a == b ? 1.0 : 0.0;
+            for (int i = 0; i < nz; i++)
+                for (int a = 0; a < K; a++) seed[i * K + a] = i < nx ? Sk[i * npar + a0 + a] : 0.0;
+            if (c->get_vdd(c->component, c->vr_known, (size_t)nz, z, (size_t)K, seed, vr_p + a0, (size_t)K, pseed,
+                           vr_out, (size_t)nout, Y + (size_t)k * nout, dy) > 1)
+                return 1 + k;
+            if (!finite_all(Y + (size_t)k * nout, nout) || !finite_all(dy, nout * K)) return 1 + k;
+            for (int o = 0; o < nout; o++)
+                for (int a = 0; a < K; a++) dYk[o * npar + a0 + a] = dy[o * K + a];
         }
     }
     return 0;

@@ -27,6 +27,7 @@ class PkCtx(ctypes.Structure):
         ("zlo", ctypes.POINTER(ctypes.c_double)),
         ("zhi", ctypes.POINTER(ctypes.c_double)),
         ("get_second_dir_der", c_void_p),  # optional: exact second derivatives (None: finite differences)
+        ("get_vector_dir_der", c_void_p),  # optional: exact parameter sensitivities (None: differences in p)
     ]
 
 
@@ -36,6 +37,10 @@ _SIGNATURES = {
     "pk_linearize": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P], c_int),
     "pk_sensitivities": ([ctypes.POINTER(PkCtx), ctypes.POINTER(PkCtx), c_int, c_int, P, c_int, P, P, P, P],
                          c_int),
+    "pk_sensitivities_exact": ([ctypes.POINTER(PkCtx), c_int, ctypes.POINTER(ctypes.c_uint), c_int, P, P, P, P],
+                               c_int),
+    "pk_output_sensitivities": ([ctypes.POINTER(PkCtx), c_int, ctypes.POINTER(ctypes.c_uint), c_int,
+                                 ctypes.POINTER(ctypes.c_uint), c_int, P, P, P, P, P], c_int),
     "pk_weighted_hessians": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, c_double, c_int, P], c_int),
     "pk_stage_size": ([ctypes.POINTER(PkCtx)], c_int),
     "pk_linearize_stages": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),

@@ -132,7 +132,10 @@ class FmiModel(DiscreteModel):
         self._arr_lo, self._arr_hi = D(*self.bounds[0]), D(*self.bounds[1])
         # exact second derivatives where the FMU exports the LT-CAR extension (docs/model.md), else differences
         dd2 = getattr(self._m.dll, "ltcar_fmi2GetSecondDirectionalDerivative", None)
+        # exact parameter sensitivities where it exports the LT-CAR vector extension, else differences in p
+        vdd = getattr(self._m.dll, "ltcar_fmi2GetVectorDirectionalDerivative", None)
         return PkCtx(get_second_dir_der=ctypes.cast(dd2, ctypes.c_void_p).value if dd2 is not None else None,
+                     get_vector_dir_der=ctypes.cast(vdd, ctypes.c_void_p).value if vdd is not None else None,
                      component=self._m.component, set_states=addr("fmi2SetContinuousStates"),
                      set_real=addr("fmi2SetReal"), get_derivatives=addr("fmi2GetDerivatives"),
                      get_dir_der=addr("fmi2GetDirectionalDerivative"), nx=self.nx, nu=self.nu,
@@ -214,6 +217,53 @@ class FmiModel(DiscreteModel):
                 raise self._fail(where)
             raise ModelEvaluationError(f"{where} (an instance with a perturbed parameter): {msgs[-1]}")
         return S
+
+    @property
+    def exact_parameter_derivatives(self) -> bool:
+        """Whether the FMU exports ltcar_fmi2GetVectorDirectionalDerivative (derivatives with respect to
+        parameters, docs/model.md): exact_sensitivities and output_sensitivities need it."""
+        return bool(self._ctx.get_vector_dir_der)
+
+    def _parameter_vrs(self, names: Sequence[str]):
+        missing = [n for n in names if n not in self._vr]
+        if missing:
+            raise FmuError(f"{self.path}: no variable(s) {missing}")
+        if not 1 <= len(names) <= 32:
+            raise ValueError(f"1 to 32 parameters, got {len(names)}")
+        return (ctypes.c_uint * len(names))(*(self._vr[n] for n in names))
+
+    def exact_sensitivities(self, h, X, U, names: Sequence[str]) -> np.ndarray:
+        """S[k] = dX[k]/dp for the parameters `names`, exactly: S_{k+1} = F_x S_k + F_p with the chain rule
+        through the RK4 stages, one call of the FMU's vector entry point per stage for all parameters (seeds
+        on the stage point and on the parameters). X the n + 1 points the map is linearized along, inputs
+        U[k] held over step k, S[0] = 0. (n + 1, nx, npar)."""
+        if not self.exact_parameter_derivatives:
+            raise FmuError(f"{self.path}: the FMU does not export ltcar_fmi2GetVectorDirectionalDerivative")
+        h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
+        vrs = self._parameter_vrs(names)
+        S = np.empty((len(h) + 1, self.nx, len(names)))
+        self._check(self._lib.pk_sensitivities_exact(ctypes.byref(self._ctx), len(names), vrs, len(h), ptr(h), ptr(X),
+                                                     ptr(U), ptr(S)), "sensitivities")
+        return S
+
+    def output_sensitivities(self, X, U, outputs: Sequence[str], S, names: Sequence[str]):
+        """The named outputs y = g(x, u; p) at each (X[k], U[k]) and dy/dp = g_x S[k] + g_p, exactly (the
+        vector entry point, seeds S[k] on the states and the unit vectors on the parameters):
+        ((m, nout), (m, nout, npar))."""
+        if not self.exact_parameter_derivatives:
+            raise FmuError(f"{self.path}: the FMU does not export ltcar_fmi2GetVectorDirectionalDerivative")
+        X, U, S = (np.ascontiguousarray(a, float) for a in (X, U, S))
+        missing = [n for n in outputs if n not in self._vr]
+        if missing:
+            raise FmuError(f"{self.path}: no variable(s) {missing}")
+        vrs = self._parameter_vrs(names)
+        out = (ctypes.c_uint * len(outputs))(*(self._vr[n] for n in outputs))
+        Y = np.empty((len(X), len(outputs)))
+        dY = np.empty((len(X), len(outputs), len(names)))
+        self._check(self._lib.pk_output_sensitivities(ctypes.byref(self._ctx), len(names), vrs, len(outputs), out,
+                                                      len(X), ptr(X), ptr(U), ptr(S), ptr(Y), ptr(dY)),
+                    "output sensitivities")
+        return Y, dY
 
     def weighted_hessians(self, h, X, U, Lam, rel_step=None, central=False):
         rel_step = (1e-5 if central else 1e-7) if rel_step is None else rel_step
