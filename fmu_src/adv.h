@@ -13,6 +13,12 @@
 
 #define ADV_N 6
 #define ADV_INLINE static inline __attribute__((always_inline))
+/* the loops are short (ADV_N, or the 5 rows of the mass matrix): unrolled, so they cost their arithmetic */
+#if defined(__GNUC__) && !defined(__clang__)
+#define ADV_UNROLL _Pragma("GCC unroll 8")
+#else
+#define ADV_UNROLL
+#endif
 
 /* tangents first and 16-byte aligned (whole SSE2 pairs), the value after them: 64 bytes */
 typedef struct {
@@ -27,7 +33,7 @@ ADV_INLINE adv adv_const(double v)
     r.unused = 0.0;
     r.v = v;
     r.unused = 0.0;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = 0.0;
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = 0.0;
     return r;
 }
 ADV_INLINE adv adv_add(adv a, adv b)
@@ -35,7 +41,7 @@ ADV_INLINE adv adv_add(adv a, adv b)
     adv r;
     r.unused = 0.0;
     r.v = a.v + b.v;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] + b.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] + b.d[i];
     return r;
 }
 ADV_INLINE adv adv_sub(adv a, adv b)
@@ -43,7 +49,7 @@ ADV_INLINE adv adv_sub(adv a, adv b)
     adv r;
     r.unused = 0.0;
     r.v = a.v - b.v;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] - b.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] - b.d[i];
     return r;
 }
 ADV_INLINE adv adv_neg(adv a)
@@ -51,7 +57,7 @@ ADV_INLINE adv adv_neg(adv a)
     adv r;
     r.unused = 0.0;
     r.v = -a.v;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = -a.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = -a.d[i];
     return r;
 }
 ADV_INLINE adv adv_scale(double s, adv a)
@@ -59,7 +65,7 @@ ADV_INLINE adv adv_scale(double s, adv a)
     adv r;
     r.unused = 0.0;
     r.v = s * a.v;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = s * a.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = s * a.d[i];
     return r;
 }
 ADV_INLINE adv adv_addc(adv a, double c)
@@ -73,7 +79,7 @@ ADV_INLINE adv adv_mul(adv a, adv b)
     adv r;
     r.unused = 0.0;
     r.v = a.v * b.v;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] * b.v + a.v * b.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] * b.v + a.v * b.d[i];
     return r;
 }
 /* the tangent of a function of one argument: r' = slope a' */
@@ -82,7 +88,7 @@ ADV_INLINE adv adv_chain(double value, double slope, adv a)
     adv r;
     r.unused = 0.0;
     r.v = value;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = slope * a.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = slope * a.d[i];
     return r;
 }
 ADV_INLINE adv adv_div(adv a, adv b)
@@ -91,7 +97,7 @@ ADV_INLINE adv adv_div(adv a, adv b)
     r.unused = 0.0;
     r.v = a.v / b.v;
     const double inv = 1.0 / b.v;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = (a.d[i] - r.v * b.d[i]) * inv;
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = (a.d[i] - r.v * b.d[i]) * inv;
     return r;
 }
 ADV_INLINE adv adv_sq(adv a) { return adv_chain(a.v * a.v, 2.0 * a.v, a); }
@@ -110,7 +116,7 @@ ADV_INLINE adv adv_atan_ratio(adv y, adv x)
     const double n = x.v * x.v + y.v * y.v;
     r.v = atan(y.v / x.v);
     const double sx = x.v / n, sy = -y.v / n;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = sx * y.d[i] + sy * x.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = sx * y.d[i] + sy * x.d[i];
     return r;
 }
 ADV_INLINE adv adv_hypot(adv x, adv y)
@@ -119,21 +125,21 @@ ADV_INLINE adv adv_hypot(adv x, adv y)
     r.unused = 0.0;
     r.v = hypot(x.v, y.v);
     const double sx = r.v > 0.0 ? x.v / r.v : 0.0, sy = r.v > 0.0 ? y.v / r.v : 0.0;
-    for (int i = 0; i < ADV_N; i++) r.d[i] = sx * x.d[i] + sy * y.d[i];
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = sx * x.d[i] + sy * y.d[i];
     return r;
 }
 /* finite value and tangents: x * 0 is 0 for a finite x and NaN for an infinite or NaN one */
 ADV_INLINE int adv_is_finite(adv a)
 {
     double t = a.v * 0.0;
-    for (int i = 0; i < ADV_N; i++) t += a.d[i] * 0.0;
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) t += a.d[i] * 0.0;
     return t == 0.0;
 }
 /* in messages: the first tangent that is not finite (else the largest) */
 ADV_INLINE double adv_bad_tangent(adv a)
 {
     double largest = 0.0;
-    for (int i = 0; i < ADV_N; i++) {
+    ADV_UNROLL for (int i = 0; i < ADV_N; i++) {
         if (!isfinite(a.d[i])) return a.d[i];
         if (fabs(a.d[i]) > fabs(largest)) largest = a.d[i];
     }
@@ -149,79 +155,79 @@ static inline adv adv_solve_linear_system(int n, adv A[5][5], adv rhs[5], adv z[
 {
     double a[5][5], b[5], f[5][5] = {{0.0}}, det = 1.0;
     int perm[5];
-    for (int i = 0; i < n; i++) {
+    ADV_UNROLL for (int i = 0; i < n; i++) {
         perm[i] = i;
         b[i] = rhs[i].v;
-        for (int j = 0; j < n; j++) a[i][j] = A[i][j].v;
+        ADV_UNROLL for (int j = 0; j < n; j++) a[i][j] = A[i][j].v;
     }
-    for (int k = 0; k < n; k++) {
+    ADV_UNROLL for (int k = 0; k < n; k++) {
         int piv = k;
-        for (int i = k + 1; i < n; i++)
+        ADV_UNROLL for (int i = k + 1; i < n; i++)
             if (fabs(a[i][k]) > fabs(a[piv][k])) piv = i;
         if (piv != k) {
-            for (int j = 0; j < n; j++) { double t = a[k][j]; a[k][j] = a[piv][j]; a[piv][j] = t; }
+            ADV_UNROLL for (int j = 0; j < n; j++) { double t = a[k][j]; a[k][j] = a[piv][j]; a[piv][j] = t; }
             double t = b[k]; b[k] = b[piv]; b[piv] = t;
             int q = perm[k]; perm[k] = perm[piv]; perm[piv] = q;
-            for (int j = 0; j < k; j++) { t = f[k][j]; f[k][j] = f[piv][j]; f[piv][j] = t; } /* P A = L U */
+            ADV_UNROLL for (int j = 0; j < k; j++) { t = f[k][j]; f[k][j] = f[piv][j]; f[piv][j] = t; } /* P A = L U */
             det = -det;
         }
         det = det * a[k][k];
         if (a[k][k] == 0.0) {
-            for (int i = 0; i < n; i++) z[i] = adv_const(NAN);
+            ADV_UNROLL for (int i = 0; i < n; i++) z[i] = adv_const(NAN);
             return adv_const(0.0);
         }
-        for (int i = k + 1; i < n; i++) {
+        ADV_UNROLL for (int i = k + 1; i < n; i++) {
             f[i][k] = a[i][k] / a[k][k];
-            for (int j = k; j < n; j++) a[i][j] = a[i][j] - f[i][k] * a[k][j];
+            ADV_UNROLL for (int j = k; j < n; j++) a[i][j] = a[i][j] - f[i][k] * a[k][j];
             b[i] = b[i] - f[i][k] * b[k];
         }
     }
     double zv[5], rdiag[5];
-    for (int i = 0; i < n; i++) rdiag[i] = 1.0 / a[i][i];
-    for (int i = n - 1; i >= 0; i--) {
+    ADV_UNROLL for (int i = 0; i < n; i++) rdiag[i] = 1.0 / a[i][i];
+    ADV_UNROLL for (int i = n - 1; i >= 0; i--) {
         double s = b[i];
-        for (int j = i + 1; j < n; j++) s = s - a[i][j] * zv[j];
+        ADV_UNROLL for (int j = i + 1; j < n; j++) s = s - a[i][j] * zv[j];
         zv[i] = s / a[i][i];
     }
     /* right-hand sides of the tangents drhs - dA z, rows in the pivot order (P), then L and U */
     double r[5][ADV_N];
-    for (int i = 0; i < n; i++) {
+    ADV_UNROLL for (int i = 0; i < n; i++) {
         const int o = perm[i];
-        for (int d = 0; d < ADV_N; d++) r[i][d] = rhs[o].d[d];
-        for (int j = 0; j < n; j++)
-            for (int d = 0; d < ADV_N; d++) r[i][d] -= A[o][j].d[d] * zv[j];
+        ADV_UNROLL for (int d = 0; d < ADV_N; d++) r[i][d] = rhs[o].d[d];
+        ADV_UNROLL for (int j = 0; j < n; j++)
+            ADV_UNROLL for (int d = 0; d < ADV_N; d++) r[i][d] -= A[o][j].d[d] * zv[j];
     }
-    for (int k = 0; k < n; k++) {
-        for (int i = k + 1; i < n; i++)
-            for (int d = 0; d < ADV_N; d++) r[i][d] -= f[i][k] * r[k][d];
+    ADV_UNROLL for (int k = 0; k < n; k++) {
+        ADV_UNROLL for (int i = k + 1; i < n; i++)
+            ADV_UNROLL for (int d = 0; d < ADV_N; d++) r[i][d] -= f[i][k] * r[k][d];
     }
-    for (int i = n - 1; i >= 0; i--) {
-        for (int j = i + 1; j < n; j++)
-            for (int d = 0; d < ADV_N; d++) r[i][d] -= a[i][j] * r[j][d];
-        for (int d = 0; d < ADV_N; d++) r[i][d] *= rdiag[i];
+    ADV_UNROLL for (int i = n - 1; i >= 0; i--) {
+        ADV_UNROLL for (int j = i + 1; j < n; j++)
+            ADV_UNROLL for (int d = 0; d < ADV_N; d++) r[i][d] -= a[i][j] * r[j][d];
+        ADV_UNROLL for (int d = 0; d < ADV_N; d++) r[i][d] *= rdiag[i];
     }
-    for (int i = 0; i < n; i++) {
+    ADV_UNROLL for (int i = 0; i < n; i++) {
         z[i].v = zv[i];
         z[i].unused = 0.0;
-        for (int d = 0; d < ADV_N; d++) z[i].d[d] = r[i][d];
+        ADV_UNROLL for (int d = 0; d < ADV_N; d++) z[i].d[d] = r[i][d];
     }
     /* A^-1 on the values (columns: the unit vectors through the same elimination), for d det */
     double inv[5][5]; /* the columns side by side, so the loops over them are independent */
-    for (int i = 0; i < 5; i++)
-        for (int c = 0; c < 5; c++) inv[i][c] = i < n && perm[i] == c ? 1.0 : 0.0;
-    for (int k = 0; k < n; k++)
-        for (int i = k + 1; i < n; i++)
-            for (int c = 0; c < 5; c++) inv[i][c] -= f[i][k] * inv[k][c];
-    for (int i = n - 1; i >= 0; i--) {
-        for (int j = i + 1; j < n; j++)
-            for (int c = 0; c < 5; c++) inv[i][c] -= a[i][j] * inv[j][c];
-        for (int c = 0; c < 5; c++) inv[i][c] *= rdiag[i];
+    ADV_UNROLL for (int i = 0; i < 5; i++)
+        ADV_UNROLL for (int c = 0; c < 5; c++) inv[i][c] = i < n && perm[i] == c ? 1.0 : 0.0;
+    ADV_UNROLL for (int k = 0; k < n; k++)
+        ADV_UNROLL for (int i = k + 1; i < n; i++)
+            ADV_UNROLL for (int c = 0; c < 5; c++) inv[i][c] -= f[i][k] * inv[k][c];
+    ADV_UNROLL for (int i = n - 1; i >= 0; i--) {
+        ADV_UNROLL for (int j = i + 1; j < n; j++)
+            ADV_UNROLL for (int c = 0; c < 5; c++) inv[i][c] -= a[i][j] * inv[j][c];
+        ADV_UNROLL for (int c = 0; c < 5; c++) inv[i][c] *= rdiag[i];
     }
     adv D = adv_const(det);
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) {
+    ADV_UNROLL for (int i = 0; i < n; i++)
+        ADV_UNROLL for (int j = 0; j < n; j++) {
             const double w = det * inv[j][i];
-            for (int d = 0; d < ADV_N; d++) D.d[d] += w * A[i][j].d[d];
+            ADV_UNROLL for (int d = 0; d < ADV_N; d++) D.d[d] += w * A[i][j].d[d];
         }
     return D;
 }
