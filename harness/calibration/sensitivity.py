@@ -306,10 +306,9 @@ def _with_time(message: str, case: CaseData, substeps: int) -> str:
 
 
 def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """x_{j+1} = F(x_j, u_j), sequentially in C (PRONTO's projection with zero feedback gain)."""
-    n, nx, nu = len(h), len(x0), U.shape[1]
-    X, _ = model.project(h, np.asarray(x0, float), np.zeros((n, nx)), U, np.zeros((n, nu, nx)))
-    return X
+    """x_{j+1} = F(x_j, u_j), sequentially in C (FmiModel.simulate: the same RK4 steps as PRONTO's
+    projection with zero feedback gain, each held input set once)."""
+    return model.simulate(h, np.asarray(x0, float), U)
 
 
 def relative_mismatch(a: np.ndarray, b: np.ndarray) -> float:

@@ -532,6 +532,32 @@ int pk_weighted_hessians(const pk_ctx *c, int n, const double *h, const double *
     return 0;
 }
 
+/* Open-loop simulation x_{k+1} = F(x_k, u_k), k < n, x_0 given in X[0] (fills X[1..n]). An input held over
+ * several steps (the same U[k] as U[k-1]) is set once: the FMU keeps an input until it is set again. */
+int pk_simulate(const pk_ctx *c, int n, const double *h, const double *U, double *X)
+{
+    const int nx = c->nx, nu = c->nu;
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
+    double y[PK_MAX], ks[4 * PK_MAX];
+    for (int k = 0; k < n; k++) {
+        const double *x = X + (size_t)k * nx, *u = U + (size_t)k * nu;
+        if (nu > 0 && (k == 0 || memcmp(u, u - nu, sizeof(double) * (size_t)nu) != 0) &&
+            c->set_real(c->component, c->vr_u, (size_t)nu, u) > 1)
+            return 1 + k;
+        for (int s = 0; s < 4; s++) {
+            for (int i = 0; i < nx; i++) y[i] = x[i] + (s ? frac[s] * h[k] * ks[(s - 1) * nx + i] : 0.0);
+            if (c->set_states(c->component, y, (size_t)nx) > 1 ||
+                c->get_derivatives(c->component, ks + s * nx, (size_t)nx) > 1 || !finite_all(ks + s * nx, nx))
+                return 1 + k;
+        }
+        double *xn = X + (size_t)(k + 1) * nx;
+        for (int i = 0; i < nx; i++)
+            xn[i] = x[i] + h[k] / 6.0 * (ks[i] + 2.0 * ks[nx + i] + 2.0 * ks[2 * nx + i] + ks[3 * nx + i]);
+        if (!finite_all(xn, nx)) return 1 + k;
+    }
+    return 0;
+}
+
 /* Projection (19): x_{k+1} = F(x_k, u_k), u_k = mu_k + K_k (alpha_k - x_k),
  * x_0 given in X[0]. K is (n, nu, nx) row major. Fills X[1..n], U[0..n-1]. */
 int pk_project(const pk_ctx *c, int n, const double *h, const double *alpha, const double *mu,

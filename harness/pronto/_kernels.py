@@ -45,6 +45,7 @@ _SIGNATURES = {
     "pk_stage_size": ([ctypes.POINTER(PkCtx)], c_int),
     "pk_linearize_stages": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),
     "pk_weighted_hessians_stages": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], None),
+    "pk_simulate": ([ctypes.POINTER(PkCtx), c_int, P, P, P], c_int),
     "pk_project": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),
     "pk_project_constrained": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P, c_int, P, P, P], c_int),
     "pk_lq_backward2": ([c_int, c_int, c_int, P, P, P, P, P, P, P, P, P, P, P, ctypes.POINTER(c_int)], c_int),

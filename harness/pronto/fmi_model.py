@@ -292,6 +292,15 @@ class FmiModel(DiscreteModel):
                                          ptr(X), ptr(U)), "projection")
         return X, U
 
+    def simulate(self, h, x0, U):
+        """The open-loop trajectory x_{k+1} = F(x_k, u_k) from x0 (inputs U[k] held over step k; an input
+        equal to the previous step's is not set again): (n + 1, nx)."""
+        h, U = (np.ascontiguousarray(a, float) for a in (h, U))
+        X = np.empty((len(h) + 1, self.nx))
+        X[0] = x0
+        self._check(self._lib.pk_simulate(ctypes.byref(self._ctx), len(h), ptr(h), ptr(U), ptr(X)), "simulation")
+        return X
+
     def project_constrained(self, h, x0, alpha, mu, K, u_lo, u_hi, guards):
         h, alpha, mu, K, lo, hi = (np.ascontiguousarray(a, float) for a in (h, alpha, mu, K, u_lo, u_hi))
         G = np.ascontiguousarray(np.asarray(guards, float).reshape(-1, 6))
