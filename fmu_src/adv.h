@@ -11,7 +11,8 @@
 
 #include <math.h>
 
-#define ADV_N 6
+#define ADV_N 6 /* even: whole SSE2 pairs */
+_Static_assert(ADV_N % 2 == 0, "ADV_N must be even (adv_is_finite sums pairs)");
 #define ADV_INLINE static inline __attribute__((always_inline))
 /* the loops are short (ADV_N, or the 5 rows of the mass matrix): unrolled, so they cost their arithmetic */
 #if defined(__GNUC__) && !defined(__clang__)
@@ -128,12 +129,16 @@ ADV_INLINE adv adv_hypot(adv x, adv y)
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = sx * x.d[i] + sy * y.d[i];
     return r;
 }
-/* finite value and tangents: x * 0 is 0 for a finite x and NaN for an infinite or NaN one */
+/* finite value and tangents: x * 0 is 0 for a finite x and NaN for an infinite or NaN one; summed in two
+ * independent halves (one SSE2 register), not one long chain */
 ADV_INLINE int adv_is_finite(adv a)
 {
-    double t = a.v * 0.0;
-    ADV_UNROLL for (int i = 0; i < ADV_N; i++) t += a.d[i] * 0.0;
-    return t == 0.0;
+    double t[2] = {a.v * 0.0, 0.0};
+    ADV_UNROLL for (int i = 0; i < ADV_N; i += 2) {
+        t[0] += a.d[i] * 0.0;
+        t[1] += a.d[i + 1] * 0.0;
+    }
+    return t[0] + t[1] == 0.0;
 }
 /* in messages: the first tangent that is not finite (else the largest) */
 ADV_INLINE double adv_bad_tangent(adv a)
