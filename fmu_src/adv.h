@@ -25,22 +25,18 @@ _Static_assert(ADV_N % 2 == 0, "ADV_N must be even (adv_is_finite sums pairs)");
 typedef struct {
     _Alignas(16) double d[ADV_N]; /* tangents, one per direction */
     double v;                     /* value */
-    double unused;
 } adv;
 
 ADV_INLINE adv adv_const(double v)
 {
     adv r;
-    r.unused = 0.0;
     r.v = v;
-    r.unused = 0.0;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = 0.0;
     return r;
 }
 ADV_INLINE adv adv_add(adv a, adv b)
 {
     adv r;
-    r.unused = 0.0;
     r.v = a.v + b.v;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] + b.d[i];
     return r;
@@ -48,7 +44,6 @@ ADV_INLINE adv adv_add(adv a, adv b)
 ADV_INLINE adv adv_sub(adv a, adv b)
 {
     adv r;
-    r.unused = 0.0;
     r.v = a.v - b.v;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] - b.d[i];
     return r;
@@ -56,7 +51,6 @@ ADV_INLINE adv adv_sub(adv a, adv b)
 ADV_INLINE adv adv_neg(adv a)
 {
     adv r;
-    r.unused = 0.0;
     r.v = -a.v;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = -a.d[i];
     return r;
@@ -64,7 +58,6 @@ ADV_INLINE adv adv_neg(adv a)
 ADV_INLINE adv adv_scale(double s, adv a)
 {
     adv r;
-    r.unused = 0.0;
     r.v = s * a.v;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = s * a.d[i];
     return r;
@@ -78,7 +71,6 @@ ADV_INLINE adv adv_addc(adv a, double c)
 ADV_INLINE adv adv_mul(adv a, adv b)
 {
     adv r;
-    r.unused = 0.0;
     r.v = a.v * b.v;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = a.d[i] * b.v + a.v * b.d[i];
     return r;
@@ -87,7 +79,6 @@ ADV_INLINE adv adv_mul(adv a, adv b)
 ADV_INLINE adv adv_chain(double value, double slope, adv a)
 {
     adv r;
-    r.unused = 0.0;
     r.v = value;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = slope * a.d[i];
     return r;
@@ -95,7 +86,6 @@ ADV_INLINE adv adv_chain(double value, double slope, adv a)
 ADV_INLINE adv adv_div(adv a, adv b)
 {
     adv r;
-    r.unused = 0.0;
     r.v = a.v / b.v;
     const double inv = 1.0 / b.v;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = (a.d[i] - r.v * b.d[i]) * inv;
@@ -123,7 +113,6 @@ ADV_INLINE adv adv_atan_ratio(adv y, adv x)
 ADV_INLINE adv adv_hypot(adv x, adv y)
 {
     adv r;
-    r.unused = 0.0;
     r.v = hypot(x.v, y.v);
     const double sx = r.v > 0.0 ? x.v / r.v : 0.0, sy = r.v > 0.0 ? y.v / r.v : 0.0;
     ADV_UNROLL for (int i = 0; i < ADV_N; i++) r.d[i] = sx * x.d[i] + sy * y.d[i];
@@ -213,7 +202,6 @@ static inline adv adv_solve_linear_system(int n, adv A[5][5], adv rhs[5], adv z[
     }
     ADV_UNROLL for (int i = 0; i < n; i++) {
         z[i].v = zv[i];
-        z[i].unused = 0.0;
         ADV_UNROLL for (int d = 0; d < ADV_N; d++) z[i].d[d] = r[i][d];
     }
     /* A^-1 on the values (columns: the unit vectors through the same elimination), for d det */

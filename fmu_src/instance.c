@@ -881,6 +881,21 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
  * ltcar_evaluate_vector.
  * =================================================================================================== */
 
+/* The index of the first value of x[0..n) that is not finite, or n (all finite: x * 0 is 0 for a finite x and
+ * NaN otherwise, so one sum checks them all). */
+static size_t first_not_finite(const double *x, size_t n)
+{
+    double t[4] = {0.0, 0.0, 0.0, 0.0}; /* four independent sums, not one long chain */
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4)
+        for (int j = 0; j < 4; j++) t[j] += x[i + j] * 0.0;
+    for (; i < n; i++) t[0] += x[i] * 0.0;
+    if (t[0] + t[1] + t[2] + t[3] == 0.0) return n;
+    for (i = 0; i < n; i++)
+        if (!isfinite(x[i])) return i;
+    return n;
+}
+
 /* First derivatives along K seed directions at once, at an explicit point, where a direction may move
  * parameters as well as states and inputs:
  *
@@ -969,15 +984,13 @@ Status instance_vector_directional_derivative(Instance *c, const char *fn, const
             return instance_fail(c, fn, detail);
         }
         z[slot].v = vKnown[k];
-        for (size_t a = 0; a < K; a++) {
-            const double d = dvKnown[k * K + a];
-            if (!isfinite(d)) {
-                snprintf(detail, sizeof detail, "seed dvKnown[%zu] (%s, direction %zu) is not finite", k * K + a,
-                         info->name, a);
-                return instance_fail(c, fn, detail);
-            }
-            z[slot].d[a] = d;
-        }
+        for (size_t a = 0; a < K; a++) z[slot].d[a] = dvKnown[k * K + a];
+    }
+    const size_t bad_seed = first_not_finite(dvKnown, nKnown * K);
+    if (bad_seed < nKnown * K) {
+        snprintf(detail, sizeof detail, "seed dvKnown[%zu] (%s, direction %zu) is not finite", bad_seed,
+                 VARIABLE_INFO[vKnown_ref[bad_seed / K]].name, bad_seed % K);
+        return instance_fail(c, fn, detail);
     }
     CarParameters p;
     CarParametersV pv;
@@ -1002,15 +1015,13 @@ Status instance_vector_directional_derivative(Instance *c, const char *fn, const
                          VARIABLE_INFO[vr].name, k);
                 return instance_fail(c, fn, detail);
             }
-        for (size_t a = 0; a < K; a++) {
-            const double d = dvParameter[k * K + a];
-            if (!isfinite(d)) {
-                snprintf(detail, sizeof detail, "seed dvParameter[%zu] (%s, direction %zu) is not finite",
-                         k * K + a, VARIABLE_INFO[vr].name, a);
-                return instance_fail(c, fn, detail);
-            }
-            q->d[a] = d;
-        }
+        for (size_t a = 0; a < K; a++) q->d[a] = dvParameter[k * K + a];
+    }
+    const size_t bad_parameter_seed = first_not_finite(dvParameter, nParameter * K);
+    if (bad_parameter_seed < nParameter * K) {
+        snprintf(detail, sizeof detail, "seed dvParameter[%zu] (%s, direction %zu) is not finite", bad_parameter_seed,
+                 VARIABLE_INFO[vParameter_ref[bad_parameter_seed / K]].name, bad_parameter_seed % K);
+        return instance_fail(c, fn, detail);
     }
     CarEvaluationV e;
     if (ltcar_evaluate_vector(&pv, z, z + LTCAR_NX, &e, c->message, sizeof c->message) != LTCAR_OK)
