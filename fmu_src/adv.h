@@ -143,9 +143,10 @@ ADV_INLINE double adv_bad_tangent(adv a)
 /* Solves A z = rhs (n <= 5) for adv numbers: Gaussian elimination with partial pivoting on the values
  * (the same operations, so the same values, as the generic solve of ltcar_model_body.h), then the
  * tangents of all directions at once by differentiating A z = rhs: A dz = drhs - dA z, solved with the
- * same elimination. The determinant's tangent: d det = det tr(A^-1 dA). Returns the determinant; a
+ * same elimination. The determinant's tangent (det_tangent != 0, else zero): d det = det tr(A^-1 dA).
+ * Returns the determinant; a
  * zero pivot gives z = NaN and det = 0, like the generic solve. */
-static inline adv adv_solve_linear_system(int n, adv A[5][5], adv rhs[5], adv z[5])
+static inline adv adv_solve_linear_system(int n, adv A[5][5], adv rhs[5], adv z[5], int det_tangent)
 {
     double a[5][5], b[5], f[5][5] = {{0.0}}, det = 1.0;
     int perm[5];
@@ -204,6 +205,8 @@ static inline adv adv_solve_linear_system(int n, adv A[5][5], adv rhs[5], adv z[
         z[i].v = zv[i];
         ADV_UNROLL for (int d = 0; d < ADV_N; d++) z[i].d[d] = r[i][d];
     }
+    adv D = adv_const(det);
+    if (!det_tangent) return D;
     /* A^-1 on the values (columns: the unit vectors through the same elimination), for d det */
     double inv[5][5]; /* the columns side by side, so the loops over them are independent */
     ADV_UNROLL for (int i = 0; i < 5; i++)
@@ -216,7 +219,6 @@ static inline adv adv_solve_linear_system(int n, adv A[5][5], adv rhs[5], adv z[
             ADV_UNROLL for (int c = 0; c < 5; c++) inv[i][c] -= a[i][j] * inv[j][c];
         ADV_UNROLL for (int c = 0; c < 5; c++) inv[i][c] *= rdiag[i];
     }
-    adv D = adv_const(det);
     ADV_UNROLL for (int i = 0; i < n; i++)
         ADV_UNROLL for (int j = 0; j < n; j++) {
             const double w = det * inv[j][i];

@@ -1023,6 +1023,14 @@ Status instance_vector_directional_derivative(Instance *c, const char *fn, const
                  VARIABLE_INFO[vParameter_ref[bad_parameter_seed / K]].name, bad_parameter_seed % K);
         return instance_fail(c, fn, detail);
     }
+    /* only state derivatives (or states and inputs) asked: the model skips its outputs */
+    pv.derivatives_only = 1;
+    for (size_t k = 0; k < nUnknown; k++) {
+        const unsigned vr = vUnknown_ref[k];
+        int is_derivative = 0;
+        for (int i = 0; i < LTCAR_NX; i++) is_derivative |= (unsigned)DERIVATIVE_VRS[i] == vr;
+        if (!is_derivative && ltcar_is_computed(vr)) pv.derivatives_only = 0;
+    }
     CarEvaluationV e;
     if (ltcar_evaluate_vector(&pv, z, z + LTCAR_NX, &e, c->message, sizeof c->message) != LTCAR_OK)
         return report_model_failure(c, fn);

@@ -139,9 +139,13 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define PC(q) (q)
 #define PADDC(x, q) adv_add((x), (q))
 #define PVAL(q) ((q).v)
-#define LINEAR_SOLVE adv_solve_linear_system /* values as the generic solve, tangents by A dz = drhs - dA z */
+/* the state derivatives alone when asked (p->derivatives_only): no outputs, no tangent of the determinant */
+#define DERIVATIVES_ONLY (p->derivatives_only)
+/* values as the generic solve, tangents by A dz = drhs - dA z */
+#define LINEAR_SOLVE(n, A, rhs, z) adv_solve_linear_system((n), (A), (rhs), (z), !DERIVATIVES_ONLY)
 #include "ltcar_model_body.h"
 #undef LINEAR_SOLVE
+#undef DERIVATIVES_ONLY
 
 void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv)
 {
@@ -155,4 +159,5 @@ void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv)
     pv->det_tolerance = p->det_tolerance;
     pv->variant = p->variant;
     pv->loss_form = p->loss_form;
+    pv->derivatives_only = 0;
 }

@@ -44,7 +44,10 @@ typedef struct { LTCAR_TIRE_FIELDS(double) } TireCoefficients;
 typedef struct { LTCAR_PARAMETER_FIELDS(double, TireCoefficients) } CarParameters;
 /* the same parameters as vector forward-mode numbers (adv.h): derivatives with respect to them */
 typedef struct { LTCAR_TIRE_FIELDS(adv) } TireCoefficientsV;
-typedef struct { LTCAR_PARAMETER_FIELDS(adv, TireCoefficientsV) } CarParametersV;
+typedef struct {
+    LTCAR_PARAMETER_FIELDS(adv, TireCoefficientsV)
+    int derivatives_only; /* 1: ltcar_evaluate_vector computes the state derivatives alone (no outputs) */
+} CarParametersV;
 
 enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 /* state order: x, y, psi, v_x, v_y, psi_dot; input order: delta, kappa_front, kappa_rear */
@@ -112,7 +115,7 @@ LtcarResult ltcar_evaluate_second_order_windowed(const CarParameters *p, const a
 LtcarResult ltcar_evaluate_vector(const CarParametersV *p, const adv state[LTCAR_NX], const adv input[LTCAR_NU],
                                   CarEvaluationV *out, char *msg, size_t msglen);
 
-/* The parameters p as vector numbers without tangents (seed them afterwards) */
+/* The parameters p as vector numbers without tangents (seed them afterwards), all outputs wanted */
 void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv);
 
 #endif

@@ -184,6 +184,17 @@ LtcarResult EVALUATE(const PARAMS *p, const SCALAR state[LTCAR_NX],
     out->der[3] = z[0];
     out->der[4] = z[1];
     out->der[5] = z[2];
+#ifdef DERIVATIVES_ONLY
+    /* a copy that can be asked for the state derivatives alone (the vector copy, for sensitivities): the
+     * outputs are neither computed nor checked (their fields are left unset) */
+    if (DERIVATIVES_ONLY) {
+        static const char *const der_names[LTCAR_NX] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)",
+                                                        "der(psi_dot)"};
+        for (int i = 0; i < LTCAR_NX; i++)
+            if (!S(is_finite)(out->der[i])) return FN(not_finite)(der_names[i], out->der[i], msg, msglen);
+        return LTCAR_OK;
+    }
+#endif
     out->v = S(hypot)(v_x, v_y);
     out->beta = beta_rear;
     out->a_x = S(sub)(z[0], S(mul)(v_y, yaw_rate)); /* a_x = v_x' - v_y psi' */

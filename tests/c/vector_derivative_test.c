@@ -1,7 +1,8 @@
 /* C test of ltcar_fmi2GetVectorDirectionalDerivative, through the FMU binary (dlopen), for every variant
  * and both loss-function forms:
  *
- *   - its values equal fmi2GetDerivatives and fmi2GetReal (derivatives and outputs);
+ *   - its values equal fmi2GetDerivatives and fmi2GetReal (derivatives and outputs), and the state
+ *     derivatives asked alone equal those asked with the outputs, bit for bit;
  *   - with seeds on states and inputs only, each direction's derivative equals fmi2GetDirectionalDerivative;
  *   - with seeds on parameters too (random parameters of the equations, dense random seeds), each
  *     direction's derivative equals central differences of the values along the direction, the
@@ -143,6 +144,13 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
             note("point %d with parameter seeds refused: %s", q, lc.text);
             capture_clear(&lc);
             continue;
+        }
+        /* the state derivatives alone (the model then skips its outputs): the same numbers */
+        double yd[NX], dyd[NX * K];
+        if (t->vector(c, t->known, NZ, z, K, s, pvr, NP, pseed, t->unknown, NX, yd, dyd) != fmi2OK ||
+            !bits_equal(yd, y, NX) || !bits_equal(dyd, dy, NX * K)) {
+            failures++;
+            note("point %d: the derivatives asked alone differ from those asked with the outputs", q);
         }
         /* central differences along each direction: z +- h s_a on instances with p +- h q_a */
         /* each unknown on its own scale: its largest derivative, at least 1e-6 of its value (a derivative
