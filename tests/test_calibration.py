@@ -131,12 +131,66 @@ def test_the_sensitivity_kernel_equals_the_recursion_of_the_one_step_jacobians(f
 
 def test_forward_differences_in_the_parameters_are_close_to_central(fmu_path, car, made):
     names = ["b_y_front", "d_y_rear", "I_zz"]
-    central = respond(str(fmu_path), car, names, made, SIGNALS, differences="central")
-    forward = respond(str(fmu_path), car, names, made, SIGNALS)
+    central = respond(str(fmu_path), car, names, made, SIGNALS, differences="central",
+                      parameter_derivatives="differences")
+    forward = respond(str(fmu_path), car, names, made, SIGNALS, parameter_derivatives="differences")
     scale = np.max(np.abs(central.dy_dp), axis=0)
     assert np.max(np.abs(forward.dy_dp - central.dy_dp) / scale) < 1e-6
     with pytest.raises(ValueError, match="differences must be one of"):
         respond(str(fmu_path), car, names, made, SIGNALS, differences="backward")
+
+
+def test_exact_parameter_sensitivities_equal_the_differences_to_their_truncation_error(fmu_path, car, made):
+    """The FMU's vector entry point (F_p and g_p exact, one call per RK4 stage) against the FMI 2.0 fallback
+    (F_p and g_p by differences in p): central differences (error ~dp^2) agree to ~1e-9 on the states and
+    ~1e-8 on the axle loads (there g_p is a central difference of a ~4 kN output, whose rounding, eps |g| / dp,
+    is large against the loads' weak dependence on, e.g., b_y_front), forward ones (error ~dp) to ~1e-8 (~1e-6 for h), and
+    the exact state sensitivities lie closer to the central ones than the forward ones do."""
+    names = ["b_y_front", "d_y_rear", "I_zz", "h"]
+    exact = respond(str(fmu_path), car, names, made, SIGNALS)
+    central = respond(str(fmu_path), car, names, made, SIGNALS, differences="central",
+                      parameter_derivatives="differences")
+    forward = respond(str(fmu_path), car, names, made, SIGNALS, parameter_derivatives="differences")
+    assert exact.failure is None and np.array_equal(exact.y, central.y)
+    scale = np.max(np.abs(exact.dy_dp), axis=0)   # per signal and parameter
+    to_central = np.max(np.abs(exact.dy_dp - central.dy_dp) / scale, axis=0)
+    to_forward = np.max(np.abs(exact.dy_dp - forward.dy_dp) / scale, axis=0)
+    states = [SIGNALS.index(s) for s in ("v_x", "v_y", "psi_dot")]
+    assert to_central[states].max() < 1e-8, to_central
+    assert to_central.max() < 1e-7, to_central
+    # where truncation dominates the differences (I_zz), their gap to the exact values falls like dp^2
+    i = names.index("I_zz")
+    coarse = respond(str(fmu_path), car, ["I_zz"], made, SIGNALS, differences="central", rel_step=1e-4,
+                     parameter_derivatives="differences")
+    gap_coarse = np.max(np.abs(exact.dy_dp[:, states, i] - coarse.dy_dp[:, states, 0]) / scale[states, i])
+    assert gap_coarse > 30 * to_central[states, i].max(), (gap_coarse, to_central[states, i])
+    assert to_forward.max() < 1e-5, to_forward
+    # on the states (the loads' g_p is the same central difference in both fallbacks)
+    assert np.all(to_central[states] < to_forward[states]), (to_central, to_forward)
+    # one pass of the vector entry point, not one perturbed instance per parameter
+    assert exact.evaluations == 2 and forward.evaluations == 1 + len(names)
+
+
+def test_an_fmu_without_the_vector_entry_point_gets_the_differences(fmu_path, car, made):
+    """The dispatch: a model whose FMU does not export ltcar_fmi2GetVectorDirectionalDerivative (here the
+    pointer removed from the loaded model) falls back to F_p by differences, with the same numbers as
+    asking for the fallback."""
+    from harness.calibration.sensitivity import _loaded, _model
+    names = ["b_y_front", "I_zz"]
+    model = _model(_loaded(str(fmu_path)), car)
+    assert model.exact_parameter_derivatives
+    saved = model._ctx.get_vector_dir_der
+    model._ctx.get_vector_dir_der = None
+    try:
+        assert not model.exact_parameter_derivatives
+        auto = respond(str(fmu_path), car, names, made, SIGNALS)
+    finally:
+        model._ctx.get_vector_dir_der = saved
+    fallback = respond(str(fmu_path), car, names, made, SIGNALS, parameter_derivatives="differences")
+    assert auto.evaluations == fallback.evaluations == 1 + len(names)
+    assert np.array_equal(auto.dy_dp, fallback.dy_dp)
+    with pytest.raises(ValueError, match="parameter_derivatives must be one of"):
+        respond(str(fmu_path), car, names, made, SIGNALS, parameter_derivatives="exact")
 
 
 def test_the_trials_trajectory_is_reused_for_its_jacobian(fmu_path, car, made):
