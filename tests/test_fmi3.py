@@ -204,7 +204,8 @@ def test_binary_exports_the_fmi3_functions_only(unzipped):
 
 def test_fmi2_binary_exports_the_fmi2_functions_only(unzipped):
     """The FMI 2.0 binary of the same core: every fmi2 function of the standard header and the documented
-    LT-CAR extension ltcar_fmi2GetSecondDirectionalDerivative (docs/model.md), nothing else."""
+    LT-CAR extensions ltcar_fmi2GetSecondDirectionalDerivative and ltcar_fmi2GetVectorDirectionalDerivative
+    (docs/model.md), nothing else."""
     header = FMI3_HEADER.parent / "fmi2Functions.h"
     declared = sorted(set(__import__("re").findall(r"FMI2_Export\s+fmi2\w+TYPE\s+(fmi2\w+);", header.read_text())))
     assert len(declared) > 40
@@ -217,7 +218,8 @@ def test_fmi2_binary_exports_the_fmi2_functions_only(unzipped):
     out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
     if out.returncode == 0:
         exported = sorted(line.split()[-1] for line in out.stdout.splitlines() if line.split())
-        assert exported == sorted(declared + ["ltcar_fmi2GetSecondDirectionalDerivative"])
+        assert exported == sorted(declared + ["ltcar_fmi2GetSecondDirectionalDerivative",
+                                              "ltcar_fmi2GetVectorDirectionalDerivative"])
 
 
 # ------------------------------------------------------------------ simulation

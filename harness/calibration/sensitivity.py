@@ -9,26 +9,31 @@ Forward sensitivities S_j = dx_j/dp of the discrete trajectory x_{j+1} = F(x_j, 
 
     S_{j+1} = F_x(x_j, u_j) S_j + F_p(x_j, u_j),   S_0 = 0 (the initial state is measured)
 
-The whole recursion is one C call (pk_sensitivities, FmiModel.sensitivities):
-- F_x S_j is exact: the chain rule through the four RK4 stages with fmi2GetDirectionalDerivative of f
-  with respect to the states, seeded by the columns of S_j (one directional derivative per parameter and
-  stage, not the full nx x (nx + nu) one-step Jacobian), so it is the derivative of the very map that is
-  iterated.
-- F_p is a difference of the one-step map in p against instances with one parameter perturbed, all
+The whole recursion is one C call, by one of two paths:
+- exact (the default where the FMU exports the LT-CAR extension ltcar_fmi2GetVectorDirectionalDerivative,
+  docs/model.md; pk_sensitivities_exact, FmiModel.exact_sensitivities): the chain rule through the four
+  RK4 stages, one call of the extension per stage for all parameters, direction a seeded with the stage
+  tangent S_j[:, a] + c_s h dk_{s-1}[:, a] on the states and 1 on parameter a, so each stage gives
+  f_x (tangent) + f_p: F_x S_j + F_p exactly (to round-off), the derivative of the very map that is
+  iterated, with no step to choose. Outputs get dy/dp = g_x S + g_p from the same extension at the
+  communication points (FmiModel.output_sensitivities).
+- FMI 2.0 only (any other FMU, or parameter_derivatives="differences"; pk_sensitivities,
+  FmiModel.sensitivities): F_x S_j exact, the chain rule through the stages with
+  fmi2GetDirectionalDerivative seeded by the columns of S_j (one directional derivative per parameter and
+  stage); F_p a difference of the one-step map in p against instances with one parameter perturbed, all
   parameters in the same pass: forward by default (one instance per parameter, relative step ~sqrt(eps);
   the base increment comes from the stages the tangent pass evaluates anyway), or central (two per
   parameter, O(dp^2)). The difference is of the RK4 increment F - x, summed without adding x, so that it
   keeps its digits instead of rounding to the size of the state. FMI 2.0 defines directional derivatives
   only with respect to states and inputs (the "known" variables), not parameters, so there is nothing
   exact to call; a difference of one RK4 step (not of a whole simulation) is of a smooth function at the
-  same point, with no error that accumulates along the trajectory.
+  same point, with no error that accumulates along the trajectory. Outputs y = g(x, u; p) that are not
+  states (the axle loads) get dy/dp = g_x S + g_p: g_x exact from fmi2GetDirectionalDerivative of the
+  output, g_p a central difference of g in p at the same (x, u) (always central: an output is not an
+  increment, a forward difference at ~sqrt(eps) would round to its size).
 
 A trial evaluated without sensitivities keeps its trajectory (per process); the Jacobian asked next at
 the same parameters (the solver accepted the trial) reuses it instead of simulating again.
-
-Outputs y = g(x, u; p) that are not states (the axle loads) get dy/dp = g_x S + g_p: g_x exact from
-fmi2GetDirectionalDerivative of the output, g_p a central difference of g in p at the same (x, u) (always
-central: an output is not an increment, a forward difference at ~sqrt(eps) would round to its size).
 """
 from __future__ import annotations
 
