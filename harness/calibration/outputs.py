@@ -25,7 +25,7 @@ def calibrated_preset(result: CalibrationResult, car: CarPreset) -> dict[str, ob
         "calibration": {
             "started_from": car.name, "cases": [c.name for c in result.problem.cases],
             "windows": {c.name: c.provenance.get("window") for c in result.problem.cases},
-            "signals": list(result.problem.signals), "cost": lm.cost, "iterations": lm.iterations,
+            "signals": list(result.problem.signals), "loop": result.problem.loop, "cost": lm.cost, "iterations": lm.iterations,
             "trials": lm.evaluations, "rejected_trials": lm.rejected, "refused_trials": lm.refused,
             "message": lm.message, "seconds": result.elapsed,
             "estimates": [{"name": e.name, "value": e.value, "ci95": [e.ci_low, e.ci_high], "std": e.std,

@@ -24,7 +24,9 @@ from harness.fmi import STATE_NAMES
 
 DEFAULT_SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
 SIGNAL_FLOORS = {"v_x": 0.1, "v_y": 0.01, "psi_dot": 0.001, "load_front": 10.0, "load_rear": 10.0,
-                 "x": 0.1, "y": 0.1, "psi": 0.001}
+                 "x": 0.1, "y": 0.1, "psi": 0.001,
+                 "path_error": 0.1}   # closed loop: fitted to zero, so its weight is 1 / 0.1 m
+LOOPS = ("open", "closed")
 # parameters a calibration must not touch: solver settings, switches and the gravity constant
 NOT_CALIBRATED = ("g", "v_min", "det_tolerance", "cs_rel_tol", "cs_max_step", "variant", "loss_function_form")
 
@@ -79,6 +81,8 @@ class CalibrationProblem:
     substeps: int = DEFAULT_SUBSTEPS
     sensitivity_substeps: int | None = None
     differences: str = "forward"              # F_p by forward or central differences (sensitivity.respond)
+    loop: str = "open"                        # "closed": the driver in the loop (harness.calibration.closed_loop)
+    closed: dict[str, object] = field(default_factory=dict)   # case name -> closed_loop.ClosedLoopCase
     simulations: int = 0
     sensitivity_runs: int = 0
     last_failures: list[str] = field(default_factory=list)
@@ -91,9 +95,15 @@ class CalibrationProblem:
         return {**self.base, **{n: float(v) for n, v in zip(self.names, values)}}
 
     def responses(self, values: np.ndarray, executor=None, sensitivities: bool = True) -> list[CaseResponse]:
-        task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
-                                 sensitivities, self.substeps, self.sensitivity_substeps, self.differences)
-        out = run_all(executor or SerialExecutor(), task, self.cases)
+        if self.loop == "closed":
+            from harness.calibration.closed_loop import closed_loop_task
+            task = functools.partial(closed_loop_task, self.fmu, self.parameters(values), self.names, self.signals,
+                                     sensitivities, self.substeps, self.sensitivity_substeps, self.differences)
+            out = run_all(executor or SerialExecutor(), task, [(c, self.closed[c.name]) for c in self.cases])
+        else:
+            task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
+                                     sensitivities, self.substeps, self.sensitivity_substeps, self.differences)
+            out = run_all(executor or SerialExecutor(), task, self.cases)
         self.simulations += sum(1 for r in out if r.simulated)    # a trial's trajectory reused is not simulated again
         self.sensitivity_runs += len(self.cases) if sensitivities else 0
         return out
@@ -126,9 +136,20 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
                   bounds: Mapping[str, tuple[float, float]] | None = None, signals: Sequence[str] = DEFAULT_SIGNALS,
                   start: Mapping[str, float] | None = None, default_bounds: tuple[float, float] = (0.5, 1.5),
                   substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None,
-                  differences: str = "forward") -> CalibrationProblem:
-    """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value."""
+                  differences: str = "forward", loop: str = "open",
+                  closed: Mapping[str, object] | None = None) -> CalibrationProblem:
+    """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value.
+    loop="closed": every case needs its closed_loop.ClosedLoopCase in `closed` (by case name)."""
     names = tuple(names)
+    if loop not in LOOPS:
+        raise CalibrationError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
+    if loop == "open" and "path_error" in signals:
+        raise CalibrationError("signal path_error is a closed-loop signal (the replayed inputs follow no path): "
+                               "give --loop closed or drop it from --signals")
+    if loop == "closed":
+        absent = [c.name for c in cases if c.name not in (closed or {})]
+        if absent:
+            raise CalibrationError(f"closed loop: no driver for case(s) {absent}")
     if not cases:
         raise CalibrationError("no case to calibrate on (give --cases NAME ...)")
     if not names:
@@ -178,7 +199,8 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
     if differences not in DIFFERENCES:
         raise CalibrationError(f"parameter differences {differences!r}: expected one of {', '.join(DIFFERENCES)}")
     return CalibrationProblem(fmu, list(cases), base, names, np.array(lower), np.array(upper), signals, weights,
-                              substeps, sensitivity_substeps, differences)
+                              substeps, sensitivity_substeps, differences, loop=loop,
+                              closed={c.name: (closed or {})[c.name] for c in cases} if loop == "closed" else {})
 
 
 @dataclass

@@ -14,8 +14,8 @@ DEFAULT_SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("calibrate", help="identify LT-CAR parameters from traces (open-loop weighted least squares, "
-                                         "Levenberg-Marquardt with FMU sensitivities); held-out validation")
+    p = sub.add_parser("calibrate", help="identify LT-CAR parameters from traces (open- or closed-loop weighted least "
+                                         "squares, Levenberg-Marquardt with FMU sensitivities); held-out validation")
     p.add_argument("--cases", nargs="+", required=True, metavar="CASE",
                    help="cases to fit (names under the reference folder, or case folders)")
     p.add_argument("--holdout", nargs="*", default=[], metavar="CASE", help="cases to validate the result on (default: none)")
@@ -25,7 +25,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="bounds of a parameter (default: 0.5 to 1.5 times its start value)")
     p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE",
                    help="start values other than the car's (default: the car's)")
-    p.add_argument("--signals", nargs="+", default=list(DEFAULT_SIGNALS), help="fitted signals (default: %(default)s)")
+    p.add_argument("--loop", choices=("open", "closed"), default="open",
+                   help="open (default): the measured inputs replayed; closed: the case's driver drives the FMU along "
+                        "its path and speed profile (as `validate` runs closed loop), the path error fitted too")
+    p.add_argument("--signals", nargs="+", default=None,
+                   help="fitted signals (default: " + " ".join(DEFAULT_SIGNALS) + ", and path_error with --loop closed)")
     p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
                    help="fit only this time window of each case [s]")
     p.add_argument("--substeps", type=int, default=8, help="RK4 steps per communication interval (default 8)")
@@ -97,10 +101,25 @@ def run(args: argparse.Namespace) -> int:
     fmu = str(args.fmu or default_fmu_path())
     load_cases(args.holdout, args.reference_dir) if args.holdout else None   # bad names fail before the fit
     start, stop = args.window or (None, None)
-    cases = [case_data(c, start=start, stop=stop) for c in load_cases(args.cases, args.reference_dir)]
+    fitted = load_cases(args.cases, args.reference_dir)
+    signals = args.signals or list(DEFAULT_SIGNALS) + (["path_error"] if args.loop == "closed" else [])
+    closed = None
+    if args.loop == "closed":
+        from harness.calibration.closed_loop import ClosedLoopCase, closed_loop_data
+        late = [f"{c.name} (starts at {c.start_time:g} s)" for c in fitted
+                if start is not None and start > c.start_time + 1e-9]
+        if late:
+            raise ValueError(f"--loop closed --window {start:g} {stop:g}: the driver starts at the case's StartTime "
+                             f"(its steering servo and path station are known there only), so the window must start "
+                             f"there: {', '.join(late)}")
+        cases = [closed_loop_data(c, stop=stop) for c in fitted]
+        closed = {c.name: ClosedLoopCase.of(c, car.driven_axle) for c in fitted}
+    else:
+        cases = [case_data(c, start=start, stop=stop) for c in fitted]
     problem = build_problem(fmu, cases, car.parameters, args.parameters, parse_bounds(args.bounds),
-                            signals=args.signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
-                            sensitivity_substeps=args.sensitivity_substeps, differences=args.parameter_differences)
+                            signals=signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
+                            sensitivity_substeps=args.sensitivity_substeps, differences=args.parameter_differences,
+                            loop=args.loop, closed=closed)
     executor = make_executor(*_executor_choice(args, len(cases)))
     try:
         result = calibrate(problem, executor, max_iterations=args.max_iterations)
