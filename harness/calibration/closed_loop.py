@@ -269,12 +269,13 @@ def path_error_gradient(spec: ClosedLoopCase, X: np.ndarray) -> np.ndarray:
     """d path_error / d(x, y) at each point, (n, 2)."""
     from harness.metrics import lateral_offset_from_path
     out = np.empty((len(X), 2))
-    for j, i in enumerate((IX, IY)):
+    for j in range(2):
         plus, minus = X[:, [IX, IY]].copy(), X[:, [IX, IY]].copy()
         plus[:, j] += PATH_STEP
         minus[:, j] -= PATH_STEP
-        out[:, j] = (lateral_offset_from_path(spec.path_x, spec.path_y, plus[:, 0], plus[:, 1], follow=True)
-                     - lateral_offset_from_path(spec.path_x, spec.path_y, minus[:, 0], minus[:, 1], follow=True)) / (2 * PATH_STEP)
+        e_plus = lateral_offset_from_path(spec.path_x, spec.path_y, plus[:, 0], plus[:, 1], follow=True)
+        e_minus = lateral_offset_from_path(spec.path_x, spec.path_y, minus[:, 0], minus[:, 1], follow=True)
+        out[:, j] = (e_plus - e_minus) / (2 * PATH_STEP)
     return out
 
 
