@@ -84,7 +84,9 @@ W_LOADS = slice(NX, NX + 2)
 W_PSI, W_A, W_DELTA, W_RATE = NX + 2, NX + 3, NX + 4, NX + 5
 NW = NX + 6
 V_DELTA, V_RATE, V_KF, V_KR, V_A = range(5)
-LAW_REL_STEP = 1e-6      # central differences of the driver's law: relative to max(|w_i|, its scale)
+LAW_REL_STEP = 1e-6      # central differences of the driver's law: relative to max(|w_i|, its scale); forward
+                         # differences at ~sqrt(eps) measured up to 5e-6 of the largest sensitivity off against
+                         # whole-simulation differences (dlc_080 0-3 s), these < 1e-7
 LAW_SCALE = np.array([1.0] * NX + [1000.0, 1000.0] + [1.0] * 4)
 PATH_STEP = 1e-6         # m: central differences of the path error in the position (the offset from a vertex
                          # is curved at the scale of the error itself, ~cm: the step is far below it)
@@ -442,19 +444,21 @@ def _law_inputs(run: ClosedLoopRun, k: int) -> np.ndarray:
 
 
 def _law_jacobian(ctl, run: ClosedLoopRun, k: int) -> np.ndarray:
-    """d v / d w at step k by central differences of the law (5, NW); memory the controller does not have yet
-    (the first call after reset) gives zero columns."""
+    """d v / d w at step k (5, NW) by central differences of the law; memory the controller does not have yet
+    (the first call after reset) gives zero columns. The servo state enters only through
+    delta_k = delta_{k-1} + r_{k-1} (t_k - t_{k-1}), so the column of r_{k-1} is that of delta_{k-1} times the
+    interval, exactly."""
     t = float(run.time[k])
     mem = run.memory[k]
     w0 = _law_inputs(run, k)
     L = np.zeros((5, NW))
-    skip = set()
+    skip = {W_RATE}
     if mem[2] is None:
         skip.add(W_PSI)
     if mem[3] is None:
         skip.add(W_A)
     if mem[5] is None:        # first call: the servo has not integrated yet
-        skip.update((W_DELTA, W_RATE))
+        skip.add(W_DELTA)
     for i in range(NW):
         if i in skip:
             continue
@@ -463,6 +467,8 @@ def _law_jacobian(ctl, run: ClosedLoopRun, k: int) -> np.ndarray:
         wp[i] += d
         wm[i] -= d
         L[:, i] = (_law(ctl, t, wp, mem) - _law(ctl, t, wm, mem)) / (2 * d)
+    if mem[5] is not None:
+        L[:, W_RATE] = L[:, W_DELTA] * (t - mem[5])
     _restore(ctl, mem)
     return L
 
