@@ -1,6 +1,7 @@
 """Calibration of LT-CAR parameters from traces alone: weighted least squares on the open-loop
-co-simulated signals of several cases, Levenberg-Marquardt within bounds, sensitivities from the FMU
-(harness.calibration.sensitivity), cases run through an executor (harness.calibration.sweep).
+co-simulated signals of several cases (or, loop="closed", on the signals and path error of the FMU driven by
+each case's driver: harness.calibration.closed_loop), Levenberg-Marquardt within bounds, sensitivities from
+the FMU (harness.calibration.sensitivity), cases run through an executor (harness.calibration.sweep).
 
 Residual of case c, signal s, sample k: r = w_cs (y_model - y_data), w_cs = 1 / mean_k |y_data| (signals
 of different units and sizes weigh alike; a signal whose data are all ~0 gets weight 1 / max(mean, floor)).
