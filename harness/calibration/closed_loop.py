@@ -357,7 +357,7 @@ def sensitivities_of(loaded, model, ctl, spec: ClosedLoopCase, run: ClosedLoopRu
     U_lin = np.concatenate([ramp_inputs(run.U[k, 0], run.rate[k], run.U[k, 1], run.U[k, 2], hk[k], sens_substeps)
                             for k in range(n - 1)]) if n > 1 else np.zeros((0, 3))
     _, Fz = model.linearize(h_lin, X_lin, U_lin)              # (N, nx, nx + nu)
-    base_inc = model.increment_all(h_lin, X_lin, U_lin)
+    base_inc = None if central else model.increment_all(h_lin, X_lin, U_lin)
     rel = FD_REL_STEP if central else FORWARD_REL_STEP
     dp = np.array([rel * max(abs(float(parameters[nm])), 1e-8) for nm in names])
     gdp = np.array([FD_REL_STEP * max(abs(float(parameters[nm])), 1e-8) for nm in names])
