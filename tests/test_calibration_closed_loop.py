@@ -156,3 +156,23 @@ def test_bad_closed_loop_options_are_refused_in_one_line(fmu_path, car, window, 
     line = one_line(*common, "--signals", "v_y", "path_error")
     assert line.startswith("error: signal path_error is a closed-loop signal"), line
     assert "invalid choice: 'both'" in one_line(*common, "--loop", "both")
+
+
+def test_closed_loop_cases_in_worker_processes_equal_serial(fmu_path, car, case, preset):
+    """The (CaseData, ClosedLoopCase) tasks travel to worker processes (the Case pickled, the driver rebuilt
+    there) and give the serial responses bit for bit."""
+    from harness.calibration.sweep import ResilientProcessExecutor
+    short = closed_loop_data(case, stop=1.5)
+    other = load_cases(["chicane_050"])[0]
+    items = [(short, ClosedLoopCase.of(case, preset.driven_axle)),
+             (closed_loop_data(other, stop=1.5), ClosedLoopCase.of(other, preset.driven_axle))]
+    problem = build_problem(str(fmu_path), [c for c, _ in items], car, ["I_zz"], signals=SIGNALS, substeps=4,
+                            loop="closed", closed={c.name: s for c, s in items})
+    theta = np.array([1.05 * car["I_zz"]])
+    serial = problem.residuals(problem.responses(theta))
+    ex = ResilientProcessExecutor(2)
+    try:
+        parallel = problem.residuals(problem.responses(theta, ex))
+    finally:
+        ex.close()
+    assert np.array_equal(serial[0], parallel[0]) and np.array_equal(serial[1], parallel[1])
