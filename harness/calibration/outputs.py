@@ -28,6 +28,7 @@ def calibrated_preset(result: CalibrationResult, car: CarPreset) -> dict[str, ob
             "signals": list(result.problem.signals), "cost": lm.cost, "iterations": lm.iterations,
             "trials": lm.evaluations, "rejected_trials": lm.rejected, "refused_trials": lm.refused,
             "message": lm.message, "seconds": result.elapsed,
+            "intervals": {"method": result.conf.method, "bandwidths": list(result.conf.lags)},
             "estimates": [{"name": e.name, "value": e.value, "ci95": [e.ci_low, e.ci_high], "std": e.std,
                            "undetermined": e.undetermined} for e in result.estimates],
         },
@@ -58,6 +59,19 @@ def residuals_csv(result: CalibrationResult) -> str:
     return "\n".join(lines) + "\n"
 
 
+def interval_method_text(conf) -> str:
+    """How the 95 % intervals were computed, in a sentence for the terminal and the report."""
+    if conf.method == "hac":
+        lags = ", ".join(str(n) for n in conf.lags)
+        return ("Intervals: sandwich covariance (J^T J)^-1 B (J^T J)^-1 with B the Bartlett-weighted "
+                f"autocovariance of the scores (Newey-West; bandwidths {lags} samples per case, Andrews' rule), so "
+                "residuals correlated in time and between the signals of a case widen them; under strong "
+                "correlation they are still somewhat narrow (docs/calibration.md), and a wide interval or a high "
+                "correlation is the reliable signal.")
+    return ("Intervals: s^2 (J^T J)^-1 with the residual variance s^2, which treats the residuals as independent: "
+            "model error makes them correlated in time, and these intervals are then far too narrow.")
+
+
 def print_table(result: CalibrationResult, file=None) -> None:
     import sys
     file = file or sys.stdout
@@ -69,6 +83,7 @@ def print_table(result: CalibrationResult, file=None) -> None:
     for e in result.estimates:
         note = e.undetermined or ("at a bound" if e.at_bound else "")
         print(f"{e.name:<16}{e.start:>13.6g}{e.value:>13.6g}   [{e.ci_low:>12.6g}, {e.ci_high:>12.6g}]  {note}", file=file)
+    print(interval_method_text(result.conf), file=file)
 
 
 def fit_section_html(result: CalibrationResult) -> str:
@@ -99,10 +114,7 @@ def fit_section_html(result: CalibrationResult) -> str:
                              for j, v in enumerate(row)] for i, (n, row) in enumerate(zip(names, result.correlation))]
     html.append("<p>Correlation of the estimates (bold: |r| &gt; 0.95, the traces do not separate the two):</p>"
                 + table_html([""] + names, corr_rows))
-    html.append("<p>Intervals are linearized (covariance s<sup>2</sup> (J<sup>T</sup>J)<sup>-1</sup> with the "
-                "residual variance s<sup>2</sup>), which treats the residuals as independent: model error makes "
-                "residuals correlated in time, and the intervals are then too narrow; a wide interval or a high "
-                "correlation is the reliable signal.</p>")
+    html.append(f"<p>{esc(interval_method_text(result.conf))}</p>")
     res_rows = [[esc(r["case"]), esc(r["signal"]), f"{r['rms']:.4g}", f"{r['max']:.4g}", f"{r['weighted_cost']:.4g}"]
                 for r in result.per_case]
     html.append("<p>Residuals per case at the optimum (model minus data):</p>"

@@ -9,6 +9,7 @@ Cost J = sum r^2 / (number of residuals). Parameters are solved for in units of 
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time as _time
@@ -17,6 +18,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from harness.calibration.intervals import sandwich_intervals
 from harness.calibration.sensitivity import DEFAULT_SUBSTEPS, DIFFERENCES, CaseData, CaseResponse, loaded_fmu, respond
 from harness.calibration.solver import CalibrationError, Confidence, LmResult, confidence, determined, levenberg_marquardt
 from harness.calibration.sweep import SerialExecutor, run_all
@@ -219,8 +221,15 @@ class CalibrationResult:
         return self.lm.cost
 
 
+INTERVALS = ("hac", "independent")
+
+
 def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 50,
-              xtol: float = 1e-10, ftol: float = 1e-14) -> CalibrationResult:
+              xtol: float = 1e-10, ftol: float = 1e-14, intervals: str = "hac") -> CalibrationResult:
+    """intervals: "hac" (default) confidence intervals that allow for residuals correlated along time and
+    between the signals of a case (harness.calibration.intervals), or "independent" (s^2 (J^T J)^-1)."""
+    if intervals not in INTERVALS:
+        raise CalibrationError(f"intervals {intervals!r}: expected one of {', '.join(INTERVALS)}")
     started = _time.perf_counter()
     scale = problem.start.copy()
     scale[scale == 0] = 1.0
@@ -241,6 +250,10 @@ def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 
     lm = levenberg_marquardt(evaluate, problem.start / scale, lo, hi, max_iterations=max_iterations,
                              xtol=xtol, ftol=ftol, refusal=refusal)
     conf = confidence(lm.residuals, lm.jacobian)
+    if intervals == "hac":
+        hac = sandwich_intervals(lm.residuals, lm.jacobian, residual_streams(problem))
+        conf = dataclasses.replace(conf, std=hac.std, half_width=hac.half_width, correlation=hac.correlation,
+                                   singular=conf.singular or hac.singular, method="hac", lags=hac.lags)
     values = lm.theta * scale
     tol = 1e-9 * np.maximum(1.0, np.abs(values))
     at_bound = (np.abs(values - problem.lower) <= tol) | (np.abs(values - problem.upper) <= tol)
@@ -257,7 +270,18 @@ def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 
 
 def _in_units(conf: Confidence, scale: np.ndarray) -> Confidence:
     s = np.abs(scale)
-    return Confidence(conf.std * s, conf.half_width * s, conf.correlation, conf.sigma2, conf.dof, conf.singular)
+    return dataclasses.replace(conf, std=conf.std * s, half_width=conf.half_width * s)
+
+
+def residual_streams(problem: CalibrationProblem) -> list[np.ndarray]:
+    """Per case, the (samples, signals) row indices of its residuals in CalibrationProblem.residuals'
+    layout (cases one after the other, each sample's signals side by side)."""
+    out, k, ns = [], 0, len(problem.signals)
+    for c in problem.cases:
+        n = len(c.time) * ns
+        out.append(np.arange(k, k + n).reshape(len(c.time), ns))
+        k += n
+    return out
 
 
 def residual_table(problem: CalibrationProblem, r: np.ndarray) -> list[dict[str, object]]:

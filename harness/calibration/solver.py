@@ -128,14 +128,17 @@ def levenberg_marquardt(evaluate: Callable[[np.ndarray, bool], Evaluation], thet
 
 @dataclass
 class Confidence:
-    """Linearized statistics at the optimum: cov = s^2 (J^T J)^-1, s^2 = |r|^2 / (m - n)."""
+    """Linearized statistics at the optimum: cov = s^2 (J^T J)^-1, s^2 = |r|^2 / (m - n) (method
+    "independent"), or the sandwich covariance of harness.calibration.intervals (method "hac")."""
 
     std: np.ndarray            # standard errors (in the units of theta)
-    half_width: np.ndarray     # 95 % two-sided half widths (Student t, m - n degrees of freedom)
+    half_width: np.ndarray     # 95 % two-sided half widths (Student t, m - n degrees of freedom; hac: normal)
     correlation: np.ndarray
     sigma2: float
     dof: int
     singular: bool
+    method: str = "independent"
+    lags: tuple[int, ...] = ()  # hac: the Bartlett bandwidth of each case
 
 
 def confidence(residuals: np.ndarray, jacobian: np.ndarray, level: float = 0.95) -> Confidence:

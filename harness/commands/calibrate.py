@@ -36,6 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="F_p, the one-step map's derivative in the parameters (FMI 2.0 has no directional "
                         "derivatives in parameters): forward (default, ~1e-8 relative) or central differences "
                         "(~1e-10, one more instance per parameter)")
+    p.add_argument("--intervals", choices=("hac", "independent"), default="hac",   # harness.calibration.problem.INTERVALS
+                   help="95 %% intervals: hac (default: allow for residuals correlated in time and between the "
+                        "signals of a case, Newey-West with Andrews' bandwidth) or independent (s^2 (J^T J)^-1)")
     p.add_argument("--max-iterations", type=int, default=50,
                    help="Levenberg-Marquardt iterations at most (default 50)")
     p.add_argument("--fmu", default=None, help="FMU (default build/ltcar.fmu, or $LTCAR_FMU)")
@@ -103,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
                             sensitivity_substeps=args.sensitivity_substeps, differences=args.parameter_differences)
     executor = make_executor(*_executor_choice(args, len(cases)))
     try:
-        result = calibrate(problem, executor, max_iterations=args.max_iterations)
+        result = calibrate(problem, executor, max_iterations=args.max_iterations, intervals=args.intervals)
     finally:
         executor.close()
     print_table(result)
