@@ -1,6 +1,7 @@
 """Calibration of LT-CAR parameters from traces alone: weighted least squares on the open-loop
-co-simulated signals of several cases, Levenberg-Marquardt within bounds, sensitivities from the FMU
-(harness.calibration.sensitivity), cases run through an executor (harness.calibration.sweep).
+co-simulated signals of several cases (or, loop="closed", on the signals and path error of the FMU driven by
+each case's driver: harness.calibration.closed_loop), Levenberg-Marquardt within bounds, sensitivities from
+the FMU (harness.calibration.sensitivity), cases run through an executor (harness.calibration.sweep).
 
 Residual of case c, signal s, sample k: r = w_cs (y_model - y_data), w_cs = 1 / mean_k |y_data| (signals
 of different units and sizes weigh alike; a signal whose data are all ~0 gets weight 1 / max(mean, floor)).
@@ -9,6 +10,7 @@ Cost J = sum r^2 / (number of residuals). Parameters are solved for in units of 
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time as _time
@@ -17,6 +19,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from harness.calibration.intervals import sandwich_intervals
 from harness.calibration.sensitivity import (
     DEFAULT_SUBSTEPS,
     DIFFERENCES,
@@ -32,7 +35,9 @@ from harness.fmi import STATE_NAMES
 
 DEFAULT_SIGNALS = ("v_x", "v_y", "psi_dot", "load_front", "load_rear")
 SIGNAL_FLOORS = {"v_x": 0.1, "v_y": 0.01, "psi_dot": 0.001, "load_front": 10.0, "load_rear": 10.0,
-                 "x": 0.1, "y": 0.1, "psi": 0.001}
+                 "x": 0.1, "y": 0.1, "psi": 0.001,
+                 "path_error": 0.1}   # closed loop: fitted to zero, so its weight is 1 / 0.1 m
+LOOPS = ("open", "closed")
 # parameters a calibration must not touch: solver settings, switches and the gravity constant
 NOT_CALIBRATED = ("g", "v_min", "det_tolerance", "cs_rel_tol", "cs_max_step", "variant", "loss_function_form")
 
@@ -88,6 +93,8 @@ class CalibrationProblem:
     sensitivity_substeps: int | None = None
     differences: str = "forward"              # F_p by forward or central differences (sensitivity.respond)
     parameter_derivatives: str = "auto"       # exact F_p where the FMU can ("auto"), or always "differences"
+    loop: str = "open"                        # "closed": the driver in the loop (harness.calibration.closed_loop)
+    closed: dict[str, object] = field(default_factory=dict)   # case name -> closed_loop.ClosedLoopCase
     simulations: int = 0
     sensitivity_runs: int = 0
     last_failures: list[str] = field(default_factory=list)
@@ -100,10 +107,16 @@ class CalibrationProblem:
         return {**self.base, **{n: float(v) for n, v in zip(self.names, values)}}
 
     def responses(self, values: np.ndarray, executor=None, sensitivities: bool = True) -> list[CaseResponse]:
-        task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
-                                 sensitivities, self.substeps, self.sensitivity_substeps, self.differences,
-                                 self.parameter_derivatives)
-        out = run_all(executor or SerialExecutor(), task, self.cases)
+        if self.loop == "closed":
+            from harness.calibration.closed_loop import closed_loop_task
+            task = functools.partial(closed_loop_task, self.fmu, self.parameters(values), self.names, self.signals,
+                                     sensitivities, self.substeps, self.sensitivity_substeps, self.differences)
+            out = run_all(executor or SerialExecutor(), task, [(c, self.closed[c.name]) for c in self.cases])
+        else:
+            task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
+                                     sensitivities, self.substeps, self.sensitivity_substeps, self.differences,
+                                     self.parameter_derivatives)
+            out = run_all(executor or SerialExecutor(), task, self.cases)
         self.simulations += sum(1 for r in out if r.simulated)    # a trial's trajectory reused is not simulated again
         self.sensitivity_runs += len(self.cases) if sensitivities else 0
         return out
@@ -138,9 +151,23 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
                   bounds: Mapping[str, tuple[float, float]] | None = None, signals: Sequence[str] = DEFAULT_SIGNALS,
                   start: Mapping[str, float] | None = None, default_bounds: tuple[float, float] = (0.5, 1.5),
                   substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None,
-                  differences: str = "forward", parameter_derivatives: str = "auto") -> CalibrationProblem:
-    """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value."""
+                  differences: str = "forward", loop: str = "open",
+                  closed: Mapping[str, object] | None = None,
+                  parameter_derivatives: str = "auto") -> CalibrationProblem:
+    """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value.
+    loop="closed": every case needs its closed_loop.ClosedLoopCase in `closed` (by case name).
+    parameter_derivatives (open loop): "auto", F_p exact where the FMU exports the vector entry point, or
+    "differences" (sensitivity.respond)."""
     names = tuple(names)
+    if loop not in LOOPS:
+        raise CalibrationError(f"loop {loop!r}: expected one of {', '.join(LOOPS)}")
+    if loop == "open" and "path_error" in signals:
+        raise CalibrationError("signal path_error is a closed-loop signal (the replayed inputs follow no path): "
+                               "give --loop closed or drop it from --signals")
+    if loop == "closed":
+        absent = [c.name for c in cases if c.name not in (closed or {})]
+        if absent:
+            raise CalibrationError(f"closed loop: no driver for case(s) {absent}")
     if not cases:
         raise CalibrationError("no case to calibrate on (give --cases NAME ...)")
     if not names:
@@ -193,7 +220,8 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
         raise CalibrationError(f"parameter derivatives {parameter_derivatives!r}: expected one of "
                                f"{', '.join(PARAMETER_DERIVATIVES)}")
     return CalibrationProblem(fmu, list(cases), base, names, np.array(lower), np.array(upper), signals, weights,
-                              substeps, sensitivity_substeps, differences, parameter_derivatives)
+                              substeps, sensitivity_substeps, differences, parameter_derivatives, loop=loop,
+                              closed={c.name: (closed or {})[c.name] for c in cases} if loop == "closed" else {})
 
 
 @dataclass
@@ -234,8 +262,15 @@ class CalibrationResult:
         return self.lm.cost
 
 
+INTERVALS = ("hac", "independent")
+
+
 def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 50,
-              xtol: float = 1e-10, ftol: float = 1e-14) -> CalibrationResult:
+              xtol: float = 1e-10, ftol: float = 1e-14, intervals: str = "hac") -> CalibrationResult:
+    """intervals: "hac" (default) confidence intervals that allow for residuals correlated along time and
+    between the signals of a case (harness.calibration.intervals), or "independent" (s^2 (J^T J)^-1)."""
+    if intervals not in INTERVALS:
+        raise CalibrationError(f"intervals {intervals!r}: expected one of {', '.join(INTERVALS)}")
     started = _time.perf_counter()
     scale = problem.start.copy()
     scale[scale == 0] = 1.0
@@ -256,6 +291,10 @@ def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 
     lm = levenberg_marquardt(evaluate, problem.start / scale, lo, hi, max_iterations=max_iterations,
                              xtol=xtol, ftol=ftol, refusal=refusal)
     conf = confidence(lm.residuals, lm.jacobian)
+    if intervals == "hac":
+        hac = sandwich_intervals(lm.residuals, lm.jacobian, residual_streams(problem))
+        conf = dataclasses.replace(conf, std=hac.std, half_width=hac.half_width, correlation=hac.correlation,
+                                   singular=conf.singular or hac.singular, method="hac", lags=hac.lags)
     values = lm.theta * scale
     tol = 1e-9 * np.maximum(1.0, np.abs(values))
     at_bound = (np.abs(values - problem.lower) <= tol) | (np.abs(values - problem.upper) <= tol)
@@ -272,7 +311,18 @@ def calibrate(problem: CalibrationProblem, executor=None, max_iterations: int = 
 
 def _in_units(conf: Confidence, scale: np.ndarray) -> Confidence:
     s = np.abs(scale)
-    return Confidence(conf.std * s, conf.half_width * s, conf.correlation, conf.sigma2, conf.dof, conf.singular)
+    return dataclasses.replace(conf, std=conf.std * s, half_width=conf.half_width * s)
+
+
+def residual_streams(problem: CalibrationProblem) -> list[np.ndarray]:
+    """Per case, the (samples, signals) row indices of its residuals in CalibrationProblem.residuals'
+    layout (cases one after the other, each sample's signals side by side)."""
+    out, k, ns = [], 0, len(problem.signals)
+    for c in problem.cases:
+        n = len(c.time) * ns
+        out.append(np.arange(k, k + n).reshape(len(c.time), ns))
+        k += n
+    return out
 
 
 def residual_table(problem: CalibrationProblem, r: np.ndarray) -> list[dict[str, object]]:
