@@ -7,7 +7,11 @@ held over each 0.01 s step), five parameters b_y/d_y front and rear and I_zz sta
 bmw320i preset, bounds 0.5-1.5 x, signals v_y, psi_dot, v_x weighted by 1 / mean |data|, cost
 J = mean squared weighted residual. Every final point is scored by the same Co-Simulation run.
 
-    .venv/bin/python benchmarks/bench_calibration.py [--no-modestpy] [--substeps 8] [--repeat N]
+    .venv/bin/python benchmarks/bench_calibration.py [--no-modestpy] [--simulation cosimulation|rk4]
+        [--substeps 8] [--sensitivity-substeps N] [--repeat N]
+
+Each method's set-up (the FMU unpacked, its instances made) is done before its clock starts; every
+simulation and derivative of the calibration itself is on the clock.
 """
 from __future__ import annotations
 
@@ -65,11 +69,19 @@ class CsCost:
         return float(r @ r) / len(r)
 
 
-def run_ours(fmu, car, case, start, bounds, substeps, sensitivity_substeps=None, differences="forward"):
+def run_ours(fmu, car, case, start, bounds, substeps, sensitivity_substeps=None, differences="forward",
+             simulation="cosimulation"):
     from harness.calibration import build_problem, calibrate
-    t = time.perf_counter()
+    from harness.calibration.sensitivity import forget_trajectories
+    # the set-up before the clock, as the baseline builds its Co-Simulator (and instance) before its clock:
+    # the FMU unpacked and checked, this process's instances made by one evaluation at the start values,
+    # whose trajectory is then forgotten (the calibration on the clock simulates everything itself)
     problem = build_problem(fmu, [case], car, NAMES, bounds, signals=SIGNALS, start=start, substeps=substeps,
-                            sensitivity_substeps=sensitivity_substeps, differences=differences)
+                            sensitivity_substeps=sensitivity_substeps, differences=differences, simulation=simulation)
+    problem.responses(problem.start, sensitivities=False)
+    problem.simulations = 0
+    forget_trajectories()
+    t = time.perf_counter()
     res = calibrate(problem)
     return {"x": np.array([res.parameters[n] for n in NAMES]), "time": time.perf_counter() - t,
             "simulations": problem.simulations, "sensitivity runs": problem.sensitivity_runs,
@@ -169,17 +181,25 @@ def main(argv=None) -> int:
                          "load varies by 2x between runs (default 1)")
     ap.add_argument("--parameter-differences", choices=("forward", "central"), default="forward",
                     help="F_p by forward (default) or central differences of the one-step map")
+    ap.add_argument("--simulation", choices=("cosimulation", "rk4"), default="cosimulation",
+                    help="this harness's residuals: from the FMU's Co-Simulation (default, as `calibrate`) or from "
+                         "the RK4 map of --substeps steps per interval")
     args = ap.parse_args(argv)
     fmu, car, case, start, bounds = setup()
     score = CsCost(fmu, car, case)
     print(f"open-loop dlc_080, {len(case.time)} samples, parameters {', '.join(NAMES)}; start factors {START_FACTORS}; "
-          f"start cost {score.cost([start[n] for n in NAMES]):.6g}")
+          f"start cost {score.cost([start[n] for n in NAMES]):.6g}; this harness's residuals from "
+          + ("the FMU's Co-Simulation" if args.simulation == "cosimulation" else f"RK4, {args.substeps} substeps")
+          + ", sensitivities through RK4 with "
+          + (f"{args.sensitivity_substeps} substeps" if args.sensitivity_substeps else
+             "substeps of at most 0.01 s (the default)" if args.simulation == "cosimulation" else
+             f"{args.substeps} substeps"))
     from harness.calibration.sensitivity import forget_trajectories
 
     def ours():
         forget_trajectories()   # no trial trajectory carried over from a previous repeat
         return run_ours(fmu, car, case, start, bounds, args.substeps, args.sensitivity_substeps,
-                        args.parameter_differences)
+                        args.parameter_differences, args.simulation)
 
     results = {"this harness (LM, FMU sensitivities)": repeated(ours, args.repeat),
                "scipy least_squares, FD Jacobian": repeated(lambda: run_fd(fmu, car, case, start, bounds), args.repeat)}

@@ -59,9 +59,32 @@ def test_discrete_model_matches_the_cosimulation(fmu_path, window, truth, made):
     assert rel < 1e-9, rel
 
 
-def test_recovers_perturbed_parameters_without_noise(fmu_path, car, truth, made):
+def test_cosimulation_residuals_are_the_cosimulated_signals(fmu_path, car, window, made):
+    """simulation="cosimulation": y is the FMU's own Co-Simulation run; its sensitivities (the RK4 map
+    restarted at each communication point) equal those of the RK4 simulation to that map's truncation."""
+    names = ["b_y_front", "I_zz"]
+    cs = respond(str(fmu_path), car, names, made, SIGNALS, simulation="cosimulation", sensitivity_substeps=4)
+    with CoSimulator(fmu_path) as sim:
+        tr = sim.open_loop(made.time, made.inputs, made.x0, car, interpolate=False)
+    np.testing.assert_array_equal(cs.y, np.column_stack([tr.signals[s] for s in SIGNALS]))
+    rk4 = respond(str(fmu_path), car, names, made, SIGNALS, simulation="rk4", substeps=8)
+    scale = np.max(np.abs(rk4.dy_dp), axis=0)
+    gap = np.max(np.abs(cs.dy_dp - rk4.dy_dp), axis=0) / scale
+    assert np.all(gap < 1e-6), gap
+    coarse = respond(str(fmu_path), car, names, made, SIGNALS, simulation="cosimulation", sensitivity_substeps=1)
+    gap1 = np.max(np.abs(coarse.dy_dp - rk4.dy_dp), axis=0) / scale
+    assert np.all(gap1 < 1e-4) and gap1.max() > gap.max(), (gap1, gap)   # one step: coarser (9e-6), still close
+
+
+def test_cosimulation_refusal_costs_the_trial(fmu_path, car, made):
+    r = respond(str(fmu_path), {**car, "d_y_rear": 0.05}, ["I_zz"], made, SIGNALS, simulation="cosimulation")
+    assert r.failure and r.y is None and "case fmu_made" in r.failure
+
+
+@pytest.mark.parametrize("simulation", ["cosimulation", "rk4"])
+def test_recovers_perturbed_parameters_without_noise(fmu_path, car, truth, made, simulation):
     names = list(TRUE_FACTORS)
-    problem = build_problem(str(fmu_path), [made], car, names)
+    problem = build_problem(str(fmu_path), [made], car, names, simulation=simulation)
     result = calibrate(problem)
     for e in result.estimates:
         assert abs(e.value / truth[e.name] - 1) < 1e-6, (e.name, e.value, truth[e.name])

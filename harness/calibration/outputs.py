@@ -25,7 +25,9 @@ def calibrated_preset(result: CalibrationResult, car: CarPreset) -> dict[str, ob
         "calibration": {
             "started_from": car.name, "cases": [c.name for c in result.problem.cases],
             "windows": {c.name: c.provenance.get("window") for c in result.problem.cases},
-            "signals": list(result.problem.signals), "loop": result.problem.loop, "cost": lm.cost, "iterations": lm.iterations,
+            "signals": list(result.problem.signals), "loop": result.problem.loop,
+            "simulation": result.problem.simulation if result.problem.loop == "open" else "rk4",
+            "cost": lm.cost, "iterations": lm.iterations,
             "trials": lm.evaluations, "rejected_trials": lm.rejected, "refused_trials": lm.refused,
             "message": lm.message, "seconds": result.elapsed,
             "intervals": {"method": result.conf.method, "bandwidths": list(result.conf.lags)},
@@ -97,10 +99,22 @@ def fit_section_html(result: CalibrationResult) -> str:
                      f"{100 * (e.ci_high - e.value) / abs(e.value):.3g} %" if e.value else "n/a",
                      esc(e.undetermined or ("at a bound" if e.at_bound else "determined"))])
         classes.append("fail" if e.undetermined else "")
-    html = [f"<p>Open-loop replay of the measured inputs of {len(p.cases)} case(s) "
+    sens_steps = p.sensitivity_substeps or p.substeps
+    if p.loop == "closed":
+        how = (f"Closed loop: the FMU (RK4, {p.substeps} steps per communication interval) driven by the case's "
+               f"driver along its path and speed profile in {len(p.cases)} case(s)")
+        sens = f"forward sensitivity equations of the closed loop through the RK4 map, {sens_steps} steps per interval"
+    elif p.simulation == "cosimulation":
+        how = f"Open-loop Co-Simulation of the FMU replaying the measured inputs of {len(p.cases)} case(s)"
+        steps = (f"{p.sensitivity_substeps} steps per communication interval" if p.sensitivity_substeps
+                 else "steps of at most 0.01 s")
+        sens = f"forward sensitivity equations through the RK4 map, {steps}, restarted at each sample of the Co-Simulation"
+    else:
+        how = f"Open-loop replay of the measured inputs of {len(p.cases)} case(s) through the RK4 map"
+        sens = f"forward sensitivity equations through the RK4 map, {p.substeps} steps per communication interval"
+    html = [f"<p>{how} "
             f"({esc(', '.join(c.name for c in p.cases))}), signals {esc(', '.join(p.signals))} weighted by "
-            f"1 / mean |data|; Levenberg-Marquardt within bounds, sensitivities from the FMU (forward sensitivity "
-            f"equations through the RK4 map, {p.substeps} steps per communication interval). Final cost "
+            f"1 / mean |data|; Levenberg-Marquardt within bounds, sensitivities from the FMU ({sens}). Final cost "
             f"{lm.cost:.6g} (mean squared weighted residual) after {lm.iterations} iterations, {lm.evaluations} "
             f"trials ({lm.rejected} rejected, {len(lm.refused)} refused by the FMU), {result.elapsed:.1f} s: "
             f"{esc(lm.message)}.</p>",

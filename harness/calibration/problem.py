@@ -24,6 +24,7 @@ from harness.calibration.sensitivity import (
     DEFAULT_SUBSTEPS,
     DIFFERENCES,
     PARAMETER_DERIVATIVES,
+    SIMULATIONS,
     CaseData,
     CaseResponse,
     loaded_fmu,
@@ -93,6 +94,7 @@ class CalibrationProblem:
     sensitivity_substeps: int | None = None
     differences: str = "forward"              # F_p by forward or central differences (sensitivity.respond)
     parameter_derivatives: str = "auto"       # exact F_p where the FMU can ("auto"), or always "differences"
+    simulation: str = "cosimulation"          # open loop: residuals from the FMU's Co-Simulation, or "rk4"
     loop: str = "open"                        # "closed": the driver in the loop (harness.calibration.closed_loop)
     closed: dict[str, object] = field(default_factory=dict)   # case name -> closed_loop.ClosedLoopCase
     simulations: int = 0
@@ -115,7 +117,7 @@ class CalibrationProblem:
         else:
             task = functools.partial(_case_task, self.fmu, self.parameters(values), self.names, self.signals,
                                      sensitivities, self.substeps, self.sensitivity_substeps, self.differences,
-                                     self.parameter_derivatives)
+                                     self.parameter_derivatives, self.simulation)
             out = run_all(executor or SerialExecutor(), task, self.cases)
         self.simulations += sum(1 for r in out if r.simulated)    # a trial's trajectory reused is not simulated again
         self.sensitivity_runs += len(self.cases) if sensitivities else 0
@@ -141,10 +143,10 @@ class CalibrationProblem:
 
 
 def _case_task(fmu, parameters, names, signals, sensitivities, substeps, sensitivity_substeps, differences,
-               parameter_derivatives, case):
+               parameter_derivatives, simulation, case):
     return respond(fmu, parameters, names, case, signals, sensitivities=sensitivities, substeps=substeps,
                    sensitivity_substeps=sensitivity_substeps, differences=differences,
-                   parameter_derivatives=parameter_derivatives)
+                   parameter_derivatives=parameter_derivatives, simulation=simulation)
 
 
 def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[str, float], names: Sequence[str],
@@ -153,8 +155,12 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
                   substeps: int = DEFAULT_SUBSTEPS, sensitivity_substeps: int | None = None,
                   differences: str = "forward", loop: str = "open",
                   closed: Mapping[str, object] | None = None,
-                  parameter_derivatives: str = "auto") -> CalibrationProblem:
+                  parameter_derivatives: str = "auto", simulation: str = "cosimulation") -> CalibrationProblem:
     """Checks the inputs and sets up the problem; bounds default to default_bounds x the start value.
+    simulation (open loop): "cosimulation", the residuals from the FMU's own Co-Simulation (the signals
+    the validation compares; the sensitivities from the RK4 map of sensitivity_substeps steps, by default
+    `substeps`, restarted at each communication point), or "rk4", the RK4 map of `substeps` steps per
+    interval (sensitivity.respond).
     loop="closed": every case needs its closed_loop.ClosedLoopCase in `closed` (by case name).
     parameter_derivatives (open loop): "auto", F_p exact where the FMU exports the vector entry point, or
     "differences" (sensitivity.respond)."""
@@ -211,7 +217,9 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
     if len(set(names_seen)) != len(names_seen):
         raise CalibrationError(f"cases named twice: {names_seen}")
     weights = {c.name: weights_for(c, signals) for c in cases}
-    if substeps < 1 or (sensitivity_substeps is not None and (sensitivity_substeps < 1 or substeps % sensitivity_substeps)):
+    free_grid = simulation == "cosimulation" and loop == "open"   # the RK4 map then needs no common grid
+    if substeps < 1 or (sensitivity_substeps is not None and (sensitivity_substeps < 1 or
+                                                              (not free_grid and substeps % sensitivity_substeps))):
         raise CalibrationError(f"substeps {substeps} must be >= 1 and a multiple of the sensitivity substeps "
                                f"{sensitivity_substeps}")
     if differences not in DIFFERENCES:
@@ -219,8 +227,11 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
     if parameter_derivatives not in PARAMETER_DERIVATIVES:
         raise CalibrationError(f"parameter derivatives {parameter_derivatives!r}: expected one of "
                                f"{', '.join(PARAMETER_DERIVATIVES)}")
+    if simulation not in SIMULATIONS:
+        raise CalibrationError(f"simulation {simulation!r}: expected one of {', '.join(SIMULATIONS)}")
     return CalibrationProblem(fmu, list(cases), base, names, np.array(lower), np.array(upper), signals, weights,
-                              substeps, sensitivity_substeps, differences, parameter_derivatives, loop=loop,
+                              substeps, sensitivity_substeps, differences, parameter_derivatives,
+                              simulation=simulation, loop=loop,
                               closed={c.name: (closed or {})[c.name] for c in cases} if loop == "closed" else {})
 
 

@@ -49,6 +49,7 @@ from harness.fmi import INPUT_NAMES, STATE_NAMES, FmuError, LoadedFmu
 
 DEFAULT_SUBSTEPS = 8
 DIFFERENCES = ("forward", "central")
+SIMULATIONS = ("rk4", "cosimulation")   # where the residuals come from (respond)
 PARAMETER_DERIVATIVES = ("auto", "differences")   # exact where the FMU can, or always differences in p
 FD_REL_STEP = 1e-5       # central differences in p: truncation ~ (1e-5)^2, rounding ~ 1e-16 / 1e-5
 FORWARD_REL_STEP = 2e-8  # forward differences in p: truncation ~ 2e-8, rounding ~ 1e-16 / 2e-8 (~ sqrt(eps))
@@ -110,6 +111,9 @@ def release() -> None:
     for model in _MODEL_POOL.values():
         model.close()
     _MODEL_POOL.clear()
+    for sim in _COSIMULATORS.values():
+        sim.close()
+    _COSIMULATORS.clear()
     for fmu in _FMU_CACHE.values():
         fmu.cleanup()
     _FMU_CACHE.clear()
@@ -157,11 +161,33 @@ def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[n
     return np.ascontiguousarray(h), np.ascontiguousarray(U)
 
 
+SENSITIVITY_STEP = 0.01   # s: the longest RK4 step of the sensitivities' map by default with Co-Simulation residuals
+
+
+def default_sensitivity_substeps(case: CaseData, substeps: int, simulation: str) -> int:
+    """RK4 steps per interval of the sensitivities' map when none is given: with Co-Simulation residuals
+    as few as keep each step within SENSITIVITY_STEP (1 at 100 Hz samples; their derivatives then differ
+    from the 8-step map's by ~1e-5 relative, which changes a Gauss-Newton step, not the optimum), with
+    the RK4 residuals `substeps` (the exact derivatives of the simulated map)."""
+    if simulation != "cosimulation":
+        return substeps
+    return max(1, math.ceil(float(np.max(np.diff(case.time))) / SENSITIVITY_STEP - 1e-9))
+
+
 def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], case: CaseData,
             signals: Sequence[str], sensitivities: bool = True, substeps: int = DEFAULT_SUBSTEPS,
             rel_step: float | None = None, sensitivity_substeps: int | None = None,
-            differences: str = "forward", parameter_derivatives: str = "auto") -> CaseResponse:
+            differences: str = "forward", parameter_derivatives: str = "auto",
+            simulation: str = "rk4") -> CaseResponse:
     """The response of one case for one parameter set (a picklable task for an executor).
+
+    simulation: where the residuals' signals come from. "cosimulation": the FMU's own Co-Simulation
+    (fmi2DoStep through the C replay loop, the inputs held: what `harness validate` compares), with the
+    sensitivities of the RK4 map of `sensitivity_substeps` steps per interval restarted at each
+    communication point of that trajectory (their error, the RK4 map's against the Co-Simulation's, ~1e-9
+    at 4 steps, changes a Gauss-Newton step, not the optimum); `substeps` is then unused. "rk4": the RK4
+    map of `substeps` steps per interval (the default; the sensitivities are then of the simulated map
+    itself, exact with sensitivity_substeps = substeps).
 
     A parameter set the FMU refuses (at initialization or anywhere along the trajectory) gives a
     CaseResponse with `failure` set, never an exception: it costs the trial, not the calibration.
@@ -182,6 +208,8 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
     not apply); "differences" always uses the FMI 2.0 path above (any FMU)."""
     if differences not in DIFFERENCES:
         raise ValueError(f"differences must be one of {DIFFERENCES}, got {differences!r}")
+    if simulation not in SIMULATIONS:
+        raise ValueError(f"simulation must be one of {SIMULATIONS}, got {simulation!r}")
     if parameter_derivatives not in PARAMETER_DERIVATIVES:
         raise ValueError(f"parameter_derivatives must be one of {PARAMETER_DERIVATIVES}, got {parameter_derivatives!r}")
     central = differences == "central"
@@ -193,7 +221,8 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
     names = tuple(names)
     try:
         return _respond(loaded, dict(parameters), names, case, signals, sensitivities, substeps, rel_step,
-                        sensitivity_substeps or substeps, central, parameter_derivatives == "auto")
+                        sensitivity_substeps or default_sensitivity_substeps(case, substeps, simulation), central,
+                        parameter_derivatives == "auto", simulation)
     except ModelEvaluationError as exc:
         return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {_with_time(str(exc), case, substeps)}")
     except FmuError as exc:  # e.g. a parameter outside the FMU's range, refused at initialization
@@ -202,35 +231,50 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
 
 def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, ...], case: CaseData,
              signals: tuple[str, ...], sensitivities: bool, substeps: int, rel_step: float,
-             sens_substeps: int, central: bool = True, exact: bool = True) -> CaseResponse:
-    if substeps < 1 or sens_substeps < 1 or substeps % sens_substeps:
+             sens_substeps: int, central: bool = True, exact: bool = True,
+             simulation: str = "rk4") -> CaseResponse:
+    if simulation == "rk4" and (substeps < 1 or sens_substeps < 1 or substeps % sens_substeps):
         raise ValueError(f"sensitivity substeps {sens_substeps} must divide the substeps {substeps}")
-    h, U = substep_grid(case.time, case.inputs, substeps)
+    if sens_substeps < 1:
+        raise ValueError(f"sensitivity substeps {sens_substeps} must be >= 1")
     model = _model(loaded, parameters)
-    key = _trajectory_key(loaded, parameters, case, substeps)
-    cached = _TRAJECTORIES.get(key)
-    if cached is None:
-        X = _rollout(model, h, case.x0, U)
-        evaluations = 1
-    else:   # the trial simulated these parameters already: its trajectory is reused for the Jacobian
-        X = cached
-        evaluations = 0
-    Xc = X[::substeps]                     # the communication points
     Uc = case.inputs                       # the inputs set at each point (as the CS master sets them)
     state_idx = {s: STATE_NAMES.index(s) for s in signals if s in STATE_NAMES}
     out_names = [s for s in signals if s not in STATE_NAMES]
-    Yo = model.outputs(Xc, Uc, out_names) if out_names else np.zeros((len(Xc), 0))
+    key = _trajectory_key(loaded, parameters, case, 0 if simulation == "cosimulation" else substeps)
+    cached = _TRAJECTORIES.get(key)
+    evaluations = 0 if cached is not None else 1   # a trial's trajectory reused for its Jacobian: 0
+    if simulation == "cosimulation":
+        # the residuals from the FMU's own Co-Simulation (fmi2DoStep, the C replay loop): the signals the
+        # validation compares; the sensitivities below from the RK4 map of the Model Exchange interface
+        if cached is None:
+            tr = _cosimulator(loaded, out_names).open_loop(case.time, case.inputs, case.x0, parameters,
+                                                           interpolate=False)
+            if tr.failure:
+                return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {tr.failure}")
+            cached = (np.column_stack([tr.signals[n] for n in STATE_NAMES]),
+                      np.column_stack([tr.signals[n] for n in out_names]) if out_names else np.zeros((len(case.time), 0)))
+        Xc, Yo = cached
+        X = None
+    else:
+        h, U = substep_grid(case.time, case.inputs, substeps)
+        X = _rollout(model, h, case.x0, U) if cached is None else cached
+        Xc = X[::substeps]                     # the communication points
+        Yo = model.outputs(Xc, Uc, out_names) if out_names else np.zeros((len(Xc), 0))
     y = np.column_stack([Xc[:, state_idx[s]] if s in state_idx else Yo[:, out_names.index(s)]
                          for s in signals])
     if not sensitivities or not names:
-        _remember(key, X)
+        _remember(key, (Xc, Yo) if X is None else X)
         return CaseResponse(case.name, signals, y, None, evaluations=evaluations)
     _TRAJECTORIES.pop(key, None)
-    simulated = cached is None
-    stride = substeps // sens_substeps
-    if stride > 1:   # the coarser map, along the fine trajectory
-        h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
-                   np.ascontiguousarray(U[::stride]))
+    simulated = evaluations == 1
+    if X is None:     # the RK4 map with sens_substeps steps per interval, restarted at each CS point
+        h, U, X = _substep_points(model, case, Xc, sens_substeps)
+    else:
+        stride = substeps // sens_substeps
+        if stride > 1:   # the coarser map, along the fine trajectory
+            h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
+                       np.ascontiguousarray(U[::stride]))
     npar = len(names)
     if exact and model.exact_parameter_derivatives and npar <= 32:
         # S_{j+1} = F_x S_j + F_p and dy/dp = g_x S + g_p exactly, one FMU call per RK4 stage (or point)
@@ -291,7 +335,36 @@ def forget_trajectories() -> None:
     _TRAJECTORIES.clear()
 
 
-def _remember(key: tuple, X: np.ndarray) -> None:
+def _substep_points(model, case: CaseData, Xc: np.ndarray, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(h, U, X) of the RK4 map with `substeps` steps per communication interval started afresh at each
+    communication point Xc[k] (a Co-Simulation trajectory): X[k * substeps] = Xc[k], the points between by
+    RK4 steps from there (all intervals at once, one C pass per substep)."""
+    h, U = substep_grid(case.time, case.inputs, substeps)
+    n = len(case.time) - 1
+    X = np.empty((n * substeps + 1, Xc.shape[1]))
+    X[::substeps] = Xc
+    hc, uc = h[::substeps], U[::substeps]
+    for j in range(1, substeps):
+        X[j::substeps] = model.step_all(hc, np.ascontiguousarray(X[j - 1::substeps][:n]), uc)
+    return h, U, X
+
+
+_COSIMULATORS: dict[tuple, object] = {}
+
+
+def _cosimulator(loaded: LoadedFmu, outputs: Sequence[str]):
+    """This process's CoSimulator of this FMU recording the states and `outputs` (reused: instantiating
+    costs more than a run; freed at exit)."""
+    from harness.cosim import CoSimulator
+    key = (str(loaded.path), tuple(outputs))
+    sim = _COSIMULATORS.get(key)
+    if sim is None:
+        sim = CoSimulator(loaded, outputs=tuple(STATE_NAMES) + tuple(outputs), instance_name="calibration")
+        _COSIMULATORS[key] = sim
+    return sim
+
+
+def _remember(key: tuple, X) -> None:
     """Keeps the trajectory of a trial without sensitivities: when the solver accepts the trial it asks for
     the Jacobian at the same parameters, which then needs no second simulation."""
     if len(_TRAJECTORIES) >= _MAX_TRAJECTORIES:

@@ -32,10 +32,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fitted signals (default: " + " ".join(DEFAULT_SIGNALS) + ", and path_error with --loop closed)")
     p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
                    help="fit only this time window of each case [s]")
-    p.add_argument("--substeps", type=int, default=8, help="RK4 steps per communication interval (default 8)")
+    p.add_argument("--simulation", choices=("cosimulation", "rk4"), default="cosimulation",
+                   help="open loop: cosimulation (default), the residuals from the FMU's own Co-Simulation (the "
+                        "signals `validate` compares; sensitivities from the RK4 map of --sensitivity-substeps steps "
+                        "restarted at each sample), or rk4, from the RK4 map of --substeps steps per interval (its "
+                        "exact derivatives)")
+    p.add_argument("--substeps", type=int, default=8,
+                   help="RK4 steps per communication interval (default 8): the simulation of --simulation rk4 and "
+                        "of --loop closed")
     p.add_argument("--sensitivity-substeps", type=int, default=None,
-                   help="RK4 steps per interval of the map the sensitivities go through (a divisor of --substeps; "
-                        "default: --substeps, the exact derivatives of the simulated map)")
+                   help="RK4 steps per interval of the map the sensitivities go through (with rk4 or closed loop a "
+                        "divisor of --substeps; default: with cosimulation as few as keep each step within 0.01 s, "
+                        "else --substeps, with rk4 the exact derivatives of the simulated map)")
     p.add_argument("--parameter-differences", choices=("forward", "central"), default="forward",
                    help="F_p, the one-step map's derivative in the parameters (FMI 2.0 has no directional "
                         "derivatives in parameters): forward (default, ~1e-8 relative) or central differences "
@@ -122,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     problem = build_problem(fmu, cases, car.parameters, args.parameters, parse_bounds(args.bounds),
                             signals=signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
                             sensitivity_substeps=args.sensitivity_substeps, differences=args.parameter_differences,
-                            loop=args.loop, closed=closed)
+                            loop=args.loop, closed=closed, simulation=args.simulation)
     executor = make_executor(*_executor_choice(args, len(cases)))
     try:
         result = calibrate(problem, executor, max_iterations=args.max_iterations, intervals=args.intervals)

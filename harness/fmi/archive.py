@@ -104,10 +104,13 @@ class LoadedFmu:
         return str(self.model_description.fmiVersion)
 
     def variable(self, name: str):
-        for v in self.model_description.modelVariables:
-            if v.name == name:
-                return v
-        raise FmuError(f"{self.path}: the FMU has no variable {name!r}")
+        by_name = self.__dict__.get("_by_name")
+        if by_name is None:    # built once: every parameter set checks each value's range by name
+            by_name = self.__dict__["_by_name"] = {v.name: v for v in self.model_description.modelVariables}
+        v = by_name.get(name)
+        if v is None:
+            raise FmuError(f"{self.path}: the FMU has no variable {name!r}")
+        return v
 
     def require(self, names: Iterable[str]) -> None:
         missing = [n for n in names if n not in self.vr]
