@@ -54,7 +54,8 @@ SHIFTED = "second-order-shifted"
 STAGEWISE = "second-order-stagewise"
 FIRST_ORDER = "first-order"
 REGULARIZE = "regularize"   # fallback="lm": the solver takes a Levenberg-Marquardt step (trust_region.py)
-FALLBACKS = (FIRST_ORDER, "stagewise", "shift", "best", "lm", "lm-best")
+FALLBACKS = (FIRST_ORDER, "stagewise", "shift", "best", "lm", "lm-best", "tr", "tr-best")
+REGULARIZED_FALLBACKS = ("lm", "lm-best", "tr", "tr-best")
 
 
 @dataclass
@@ -107,10 +108,10 @@ def search_direction(model: DiscreteModel, cost: LeastSquaresCost, traj: Traject
             Z, V, dg, _ = _solve(Fz, W2, q[:n], r, PN, q[n])
             if descent(Z, V, dg, "second-order"):
                 return SearchDirection(Trajectory(Z, V), dg, _quadratic(W2, PN, Z, V), SECOND_ORDER,
-                                       blocks=(W2, PN, q, r) if fallback in ("lm", "lm-best") else None)
+                                       blocks=(W2, PN, q, r) if fallback in REGULARIZED_FALLBACKS else None)
         except lq.NotPositiveDefinite as exc:
             note = f"second-order LQ problem not positive definite at grid index {exc.k} (t = {cost.t[exc.k]:.3f} s)"
-        if fallback in ("lm", "lm-best"):
+        if fallback in REGULARIZED_FALLBACKS:
             return SearchDirection(None, float("nan"), float("nan"), REGULARIZE, note.strip("; "),
                                    blocks=(W2, PN, q, r))
         modified = None

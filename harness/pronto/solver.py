@@ -25,6 +25,7 @@ from .search_direction import (
     optimality_residual,
     search_direction,
 )
+from .steihaug import TRUST_REGION, TrOptions, TrState, tr_step
 from .trust_region import REGULARIZED, LmOptions, LmState, lm_step
 
 
@@ -40,8 +41,8 @@ class ProntoOptions:
     hessian_rel_step: float | None = None  # relative difference step (default 1e-5 central, 1e-7 forward)
     # where the second-order LQ problem is not positive definite (search_direction.py): "best" (the
     # stagewise-modified Newton and the first-order direction, whichever step ends lower), "first-order",
-    # "stagewise", "shift", "lm" (Levenberg-Marquardt, trust_region.py) or "lm-best" (LM or first-order,
-    # whichever ends lower)
+    # "stagewise", "shift", "lm" (Levenberg-Marquardt, trust_region.py), "lm-best" (LM or first-order,
+    # whichever ends lower), "tr" (trust region by truncated conjugate gradients, steihaug.py) or "tr-best"
     fallback: str = "best"
     shift_min: float = 1e-4
     shift_max: float = 1e6
@@ -49,8 +50,13 @@ class ProntoOptions:
     # projection stays in the model's domain (a curve beyond the tire limit tracked stiffly can spin the
     # car); the iterations then design K about the current trajectory with the regulator as given
     initial_regulator_scales: tuple[float, ...] = (1.0, 0.1, 0.01, 0.001)
+    # True: the iterations too design K with Q and P1 scaled by the factor the initial projection needed
+    # (the first of initial_regulator_scales that worked); False: with the regulator as given
+    regulator_from_initial: bool = False
     # fallback="lm" (trust_region.py)
     lm: LmOptions = field(default_factory=LmOptions)
+    # fallback="tr" (steihaug.py)
+    tr: TrOptions = field(default_factory=TrOptions)
     # constraints (barrier.py): a ConstraintSet, or a function of the model giving one (e.g.
     # barrier.vehicle_constraints); None: unconstrained. The barrier parameter eps starts at barrier_eps0
     # and, whenever -Dg.zeta < barrier_kappa eps, becomes max(barrier_eps_min, min(barrier_shrink eps,
@@ -136,11 +142,13 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     # xi_0 = P(initial), K designed about the initial curve
     _, Fz = model.linearize(h, curve.X[:n], curve.U)
     first_note = ""
+    init_scale = 1.0
     for j, scale in enumerate(opt.initial_regulator_scales):
         try:
             traj = project(model, h, x0, curve,
                            lqr_gains(Fz, h, RegulatorWeights(scale * regulator.Q, regulator.R, scale * regulator.P1)),
                            cs)
+            init_scale = scale
             break
         except ProjectionError as exc:
             if j == len(opt.initial_regulator_scales) - 1:
@@ -152,8 +160,10 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     status, converged, K = "maximum iterations", False, None
     shift = 0.0
     lm_state = LmState()
+    tr_state = TrState()
     eps_note = ""
     prev_measure = np.inf
+    reg_scale = init_scale if opt.regulator_from_initial else 1.0
     for i in range(opt.max_iter + 1):
         t0 = time.perf_counter()
         if cs is not None and cost.delta > 0 and cost.feasible(traj.X, traj.U):
@@ -161,7 +171,9 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             g = cost.value(traj.X, traj.U)
         try:
             _, Fz = model.linearize(h, traj.X[:n], traj.U)
-            K = lqr_gains(Fz, h, regulator)                       # design K defining P about xi_i
+            reg_i = regulator if reg_scale == 1.0 else RegulatorWeights(reg_scale * regulator.Q, regulator.R,
+                                                                         reg_scale * regulator.P1)
+            K = lqr_gains(Fz, h, reg_i)                           # design K defining P about xi_i
             d = search_direction(model, cost, traj, Fz, K, kind=opt.direction, rel_step=opt.hessian_rel_step,
                                  central=opt.hessian_central, fallback=opt.fallback, shift_prev=shift,
                                  shift_min=opt.shift_min, shift_max=opt.shift_max)
@@ -209,11 +221,16 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
         if d.blocks is not None and (ls is None or ls.traj is None):
             # fallback="lm": the model is indefinite (or the Newton step found no decrease): Levenberg-Marquardt
             W2, PN, q, r = d.blocks
-            st = lm_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, lm_state, opt.lm, cs)
+            if opt.fallback in ("tr", "tr-best"):
+                st = tr_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, tr_state, opt.tr, cs)
+                kind = TRUST_REGION
+            else:
+                st = lm_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, lm_state, opt.lm, cs)
+                kind = REGULARIZED
             if st is not None:
-                d = SearchDirection(st.zeta, st.dg, st.d2g, REGULARIZED, (d.note + "; " + st.note).strip("; "), st.lam)
+                d = SearchDirection(st.zeta, st.dg, st.d2g, kind, (d.note + "; " + st.note).strip("; "), st.lam)
                 ls = st.result
-                if opt.fallback == "lm-best":       # the first-order direction too, keep the lower
+                if opt.fallback in ("lm-best", "tr-best"):       # the first-order direction too, keep the lower
                     d0 = search_direction(model, cost, traj, Fz, K, kind=FIRST_ORDER)
                     ls0 = armijo(model, cost, x0, traj, g, d0.zeta, d0.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
                                  max_backtracks=opt.max_backtracks, constraints=cs)
@@ -226,8 +243,9 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             else:                                         # no lambda worked: the first-order direction
                 d0 = search_direction(model, cost, traj, Fz, K, kind=FIRST_ORDER)
                 d = SearchDirection(d0.zeta, d0.dg, d0.d2g, FIRST_ORDER,
-                                    (d.note + "; no Levenberg-Marquardt step up to lambda "
-                                     f"{opt.lm.lam_max:g}: first-order direction").strip("; "))
+                                    (d.note + ("; no trust-region step: first-order direction" if kind == TRUST_REGION
+                                               else "; no Levenberg-Marquardt step up to lambda "
+                                               f"{opt.lm.lam_max:g}: first-order direction")).strip("; "))
                 ls = armijo(model, cost, x0, traj, g, d.zeta, d.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
                             max_backtracks=opt.max_backtracks, constraints=cs)
         for alt in d.alternatives:          # fallback="best": keep the direction whose step ends lower
