@@ -5,6 +5,7 @@ speed, desired peak a_lat, iterations, converged, max path error, FMU refusals, 
 
     .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit hairpin --speeds 9.5,10.25,10.7,11.2,11.6
     .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit study --speeds 22,23,24,25,26 --direct 1.12
+    .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit study --speeds 22,23,24,25,26 --variants lt_car --fallback lm-best --constraints --option regulator_from_initial=true
 
 --direct F: also start without continuation at the speed whose desired curve asks F times the
 LT-CAR fold's a_lat (from the quasi-static curve of that speed).
@@ -42,18 +43,49 @@ def refusals(model: FmiModel) -> collections.Counter:
     return c
 
 
+def parse_option(text: str) -> tuple[str, object]:
+    """--option NAME=VALUE: VALUE as JSON (a bare word as a string); NAME a ProntoOptions field, or lm.NAME /
+    tr.NAME a field of its Levenberg-Marquardt / trust-region options."""
+    name, sep, value = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"--option {text!r}: expected NAME=VALUE")
+    try:
+        return name.strip(), json.loads(value)
+    except json.JSONDecodeError:
+        return name.strip(), value
+
+
 def options(args) -> ProntoOptions:
     kw = dict(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)
     if args.constraints and "constraints" in inspect.signature(ProntoOptions).parameters:
         from harness.pronto.barrier import vehicle_constraints
         kw["constraints"] = vehicle_constraints
-    return ProntoOptions(**kw)
+    sub: dict[str, dict] = {"lm": {}, "tr": {}}
+    fields = set(inspect.signature(ProntoOptions).parameters)
+    for name, value in args.option:
+        head, _, tail = name.partition(".")
+        if tail and head in sub:
+            sub[head][tail] = value
+        elif not tail and name in fields and name not in sub:
+            kw[name] = tuple(value) if isinstance(value, list) else value
+        else:
+            raise SystemExit(f"--option {name}: not a ProntoOptions field (nor lm.NAME / tr.NAME)")
+    from harness.pronto.steihaug import TrOptions
+    from harness.pronto.trust_region import LmOptions
+    try:
+        if sub["lm"]:
+            kw["lm"] = LmOptions(**sub["lm"])
+        if sub["tr"]:
+            kw["tr"] = TrOptions(**sub["tr"])
+        return ProntoOptions(**kw)
+    except (TypeError, ValueError) as exc:
+        raise SystemExit(f"--option: {exc}") from None
 
 
 def run_steps(model, curves, path, s0, args, car):
     names = model.input_names
     R = input_weights(TRACK_R, names, car.driven_axle)
-    reg = RegulatorWeights(REG_Q, input_weights(REG_R, names, car.driven_axle))
+    reg = RegulatorWeights(args.regulator_scale * REG_Q, input_weights(REG_R, names, car.driven_axle))
     rows = []
     before = refusals(model)
 
@@ -89,6 +121,11 @@ def main() -> int:
     ap.add_argument("--max-iter", type=int, default=40)
     ap.add_argument("--fallback", default="best")
     ap.add_argument("--constraints", action="store_true", help="the vehicle constraints (barrier), if available")
+    ap.add_argument("--option", action="append", default=[], type=parse_option, metavar="NAME=VALUE",
+                    help="set a ProntoOptions field (JSON value), e.g. regulator_from_initial=true, lm.scaling=indefinite, "
+                         "tr.preconditioner=gauss-newton; repeatable")
+    ap.add_argument("--regulator-scale", type=float, default=1.0,
+                    help="the projection's regulator Q (and P1) times this factor (the study's weights: 1)")
     ap.add_argument("--json", default=None, help="write the rows here")
     args = ap.parse_args()
     car = resolve_car("sports")

@@ -119,3 +119,22 @@ def test_bad_trust_region_options_are_errors():
         TrOptions(preconditioner="none")
     with pytest.raises(ValueError, match="trust-region"):
         TrOptions(cg_rtol=0.0)
+
+
+def test_indefinite_scaling_regularizes_only_the_negative_curvature_of_the_input_blocks():
+    """LmOptions.scaling="indefinite": D_k = h_k times the projector onto the negative eigenvectors of the
+    stage's input block; zero where that block is positive semidefinite."""
+    from harness.pronto.trust_region import scaling_blocks
+    Fz, W, PN, q, r = _problem(5, indefinite=False)
+    n, nx = len(r), 3
+    t = np.linspace(0.0, 2.0, n + 1)
+    cost = LeastSquaresCost(t, np.zeros((n + 1, nx)), np.zeros((n + 1, 2)), np.eye(nx), np.eye(2), np.eye(nx))
+    W2 = W.copy()
+    W2[7, nx:, nx:] = [[1.0, 0.0], [0.0, -3.0]]
+    D, DN = scaling_blocks(cost, None, nx, "indefinite", W2)
+    expect = np.zeros_like(W)
+    expect[7, nx + 1, nx + 1] = cost.h[7]
+    assert np.abs(D - expect).max() < 1e-12 and not np.any(DN)
+    lam = 3.0 / cost.h[7] + 1.0        # lifts exactly that eigenvalue above zero, nothing else changes
+    assert np.all(np.linalg.eigvalsh((W2 + lam * D)[7, nx:, nx:]) > 0)
+    assert np.array_equal((W2 + lam * D)[:7], W2[:7])

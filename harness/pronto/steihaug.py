@@ -44,6 +44,7 @@ class TrState:
 @dataclass
 class TrOptions:
     preconditioner: str = "lm"   # "lm": the second-order model + lambda D; "gauss-newton": the cost's blocks
+    scaling: str = "identity"    # of D (trust_region.scaling_blocks): "identity", "cost" or "indefinite"
     lam_min: float = 1e-3
     lam_max: float = 1e10
     eta: float = 1e-4            # smallest accepted ratio of actual to predicted decrease
@@ -152,7 +153,9 @@ def tr_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
     red = ReducedModel(Fz, W2, PN, q, r)
     sweeps = 0
     if opts.preconditioner == "lm":
-        D, DN = scaling_blocks(cost, traj, nx)
+        D, DN = scaling_blocks(cost, traj, nx, opts.scaling, W2)
+        if not np.any(D):
+            D, DN = scaling_blocks(cost, traj, nx)
         lam = max(state.lam / 4.0, opts.lam_min)
         prec = None
         while lam <= opts.lam_max:

@@ -32,6 +32,7 @@ from .line_search import LineSearchResult, starts_feasible, trial_cost
 from .projection import Trajectory
 
 REGULARIZED = "second-order-regularized"
+SCALINGS = ("identity", "cost", "indefinite")
 
 
 @dataclass
@@ -53,10 +54,13 @@ class LmOptions:
     # the regularization on the input blocks: "identity" (lambda h_k I, as IPOPT's inertia correction) or
     # "cost" (lambda h_k R, R the cost's input weight)
     scaling: str = "identity"
+    # scaling="indefinite": above this lambda (the local regularization did not make the model positive
+    # definite) the iteration continues with "identity"
+    local_lam_max: float = 1e6
 
     def __post_init__(self) -> None:
-        if self.scaling not in ("identity", "cost"):
-            raise ValueError(f"LM scaling must be 'identity' or 'cost', got {self.scaling!r}")
+        if self.scaling not in SCALINGS:
+            raise ValueError(f"LM scaling must be one of {SCALINGS}, got {self.scaling!r}")
         if not (0 < self.lam_min <= self.lam_max and 0 < self.eta < 1 and self.max_trials >= 1):
             raise ValueError("invalid LM options: need 0 < lam_min <= lam_max, 0 < eta < 1, max_trials >= 1")
 
@@ -66,14 +70,22 @@ def update_lambda(lam: float, rho: float) -> float:
     return lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
 
 
-def scaling_blocks(cost, traj: Trajectory, nx: int, scaling: str = "identity") -> tuple[np.ndarray, np.ndarray]:
-    """(D (n, nz, nz), D_N (nx, nx)) of the regularization lambda D: nonzero on the input blocks only."""
-    if scaling not in ("identity", "cost"):
-        raise ValueError(f"LM scaling must be 'identity' or 'cost', got {scaling!r}")
+def scaling_blocks(cost, traj: Trajectory, nx: int, scaling: str = "identity",
+                   W2: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(D (n, nz, nz), D_N (nx, nx)) of the regularization lambda D: nonzero on the input blocks only.
+    "indefinite": h_k times the projector onto the eigenvectors of negative eigenvalues of the input block
+    of the second-order model's stage Hessian W2_k (zero at the stages where that block is positive
+    semidefinite)."""
+    if scaling not in SCALINGS:
+        raise ValueError(f"LM scaling must be one of {SCALINGS}, got {scaling!r}")
     base = getattr(cost, "base", cost)
-    M = base.R if scaling == "cost" else np.eye(base.nu)
     n, nz = len(cost.h), nx + base.nu
     D = np.zeros((n, nz, nz))
+    if scaling == "indefinite":
+        w, E = np.linalg.eigh(W2[:, nx:, nx:])
+        D[:, nx:, nx:] = cost.h[:, None, None] * np.einsum("kij,kj,klj->kil", E, (w < 0).astype(float), E)
+        return D, np.zeros((nx, nx))
+    M = base.R if scaling == "cost" else np.eye(base.nu)
     D[:, nx:, nx:] = cost.h[:, None, None] * M[None, :, :]
     return D, np.zeros((nx, nx))
 
@@ -95,7 +107,11 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
     from .search_direction import _quadratic
     opts = opts or LmOptions()
     n, nx, nz = Fz.shape
-    D, DN = scaling_blocks(cost, traj, nx, opts.scaling)
+    scaling = opts.scaling
+    D, DN = scaling_blocks(cost, traj, nx, scaling, W2)
+    if scaling == "indefinite" and not np.any(D):
+        scaling = "identity"
+        D, DN = scaling_blocks(cost, traj, nx, scaling)
     lam = max(state.lam, opts.lam_min)
     trials = failures = sweeps = 0
     keep = starts_feasible(cost, traj)
@@ -106,6 +122,11 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
             sol = lq.backward(Fz, Wd, q[:n], r, PN + lam * DN, q[n])
         except lq.NotPositiveDefinite:
             lam = max(4.0 * lam, opts.lam_min)
+            if scaling == "indefinite" and lam > opts.local_lam_max:
+                # the stages' own negative curvature is not all of it: the whole input blocks from here
+                scaling = "identity"
+                D, DN = scaling_blocks(cost, traj, nx, scaling)
+                lam = max(state.lam, opts.lam_min)
             continue
         Z, V = lq.forward(Fz, sol)
         dg = float(np.sum(q[:n] * Z[:-1]) + q[n] @ Z[-1] + np.sum(r * V))
@@ -131,7 +152,7 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
                 gamma, best = gt, (eta_t, g_t, (g0 - g_t) / pred_t)
             eta, g1 = best[0], best[1]
             state.lam, state.nu = update_lambda(lam, rho), 2.0
-            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({opts.scaling}), ratio actual/predicted decrease "
+            note = (f"Levenberg-Marquardt step: model + {lam:.3g} D ({scaling}), ratio actual/predicted decrease "
                     f"{rho:.3g}, step length {gamma:g}, {trials} trial projection(s), {sweeps} Riccati sweep(s)")
             return LmStep(Trajectory(gamma * Z, gamma * V), gamma * dg, gamma * gamma * d2, lam, rho,
                           LineSearchResult(gamma, eta, g1, rejected, failures), note)
