@@ -5,7 +5,10 @@ positive definite (its Riccati recursion succeeds) and zeta a descent direction,
 Newton step with the Armijo line search (line_search.py), so the local quadratic convergence is kept.
 Where it is not, a Levenberg-Marquardt step: zeta_lambda minimizes Dg.zeta + 1/2 zeta^T (M + lambda D) zeta,
 M the exact second variation and D = h_k I on the input blocks (as IPOPT's inertia correction;
-LmOptions.scaling="cost": h_k R, R the cost's input weight). M + lambda D is positive definite on the
+LmOptions.scaling="cost": h_k R, R the cost's input weight; "indefinite": h_k times the projector onto
+the negative eigenvectors of the stage's own input block of M, zero at the stages where that block is
+positive semidefinite, and "identity" for the rest of the iteration if that does not make the sweep succeed
+up to lambda = local_lam_max). M + lambda D is positive definite on the
 tangent space once lambda is large enough (it exceeds M by lambda sum h_k v_k^T v_k); lambda is raised
 x4 until the Riccati sweep succeeds. The full step P(xi + zeta_lambda) is judged by the ratio
 
