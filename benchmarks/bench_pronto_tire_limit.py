@@ -5,7 +5,8 @@ speed, desired peak a_lat, iterations, converged, max path error, FMU refusals, 
 
     .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit hairpin --speeds 9.5,10.25,10.7,11.2,11.6
     .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit study --speeds 22,23,24,25,26 --direct 1.12
-    .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit study --speeds 22,23,24,25,26 --variants lt_car --fallback lm-best --constraints --option regulator_from_initial=true
+    .venv/bin/python benchmarks/bench_pronto_tire_limit.py --circuit study --speeds 22,23,24,25,26 --variants lt_car
+        --fallback lm-best --constraints --option regulator_from_initial=true     (one command)
 
 --direct F: also start without continuation at the speed whose desired curve asks F times the
 LT-CAR fold's a_lat (from the quasi-static curve of that speed).

@@ -56,8 +56,7 @@ def test_conjugate_gradients_reach_the_newton_step_of_a_positive_definite_model(
     assert how == "boundary" and norm == 0.1
     Pv = np.sum(V * (ReducedModel(Fz, Wp, PN, q, r).hess(V)))
     assert np.sqrt(Pv) == pytest.approx(0.1, rel=1e-6)           # the radius is the preconditioner's norm
-    model = lambda v: np.sum(red.b * v) + 0.5 * np.sum(v * red.hess(v))
-    assert model(V) < 0
+    assert np.sum(red.b * V) + 0.5 * np.sum(V * red.hess(V)) < 0
 
 
 def test_conjugate_gradients_follow_negative_curvature_to_the_boundary():
@@ -138,3 +137,12 @@ def test_indefinite_scaling_regularizes_only_the_negative_curvature_of_the_input
     lam = 3.0 / cost.h[7] + 1.0        # lifts exactly that eigenvalue above zero, nothing else changes
     assert np.all(np.linalg.eigvalsh((W2 + lam * D)[7, nx:, nx:]) > 0)
     assert np.array_equal((W2 + lam * D)[:7], W2[:7])
+
+
+def test_conjugate_gradients_at_a_zero_gradient_take_no_step():
+    Fz, W, PN, q, r = _problem(6, indefinite=True)
+    red = ReducedModel(Fz, W, PN, np.zeros_like(q), np.zeros_like(r))
+    Wp = W.copy()
+    Wp[:, 3:, 3:] += 10.0 * np.eye(2)
+    V, how, its, norm = steihaug(red, Preconditioner(Fz, Wp, PN), 1.0, 1e-8, 50)
+    assert how == "zero gradient" and its == 0 and norm == 0.0 and not np.any(V)

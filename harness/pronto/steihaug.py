@@ -117,6 +117,8 @@ def steihaug(model: ReducedModel, prec: Preconditioner, radius: float, rtol: flo
     d = -y
     ry = float(np.sum(res * y))
     ry0 = ry
+    if not ry0 > 0:               # a stationary point of the model's linear part: no step
+        return x, "zero gradient", 0, 0.0
     xPx, xPd, dPd = 0.0, 0.0, ry
     for j in range(max_iter):
         Hd = model.hess(d)
