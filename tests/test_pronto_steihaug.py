@@ -146,3 +146,24 @@ def test_conjugate_gradients_at_a_zero_gradient_take_no_step():
     Wp[:, 3:, 3:] += 10.0 * np.eye(2)
     V, how, its, norm = steihaug(red, Preconditioner(Fz, Wp, PN), 1.0, 1e-8, 50)
     assert how == "zero gradient" and its == 0 and norm == 0.0 and not np.any(V)
+
+
+def test_initial_feasible_takes_the_stiffest_regulator_whose_projection_is_strictly_feasible():
+    """x' = u with the barrier constraint u <= 1 (not saturated), started from the curve x = 3 t, u = 0:
+    tracked stiffly, the projection needs u near 3; with initial_feasible the initial projection falls back
+    to the first regulator scale whose projection keeps u < 1 (here 0.001), and says so."""
+    from harness.pronto.barrier import LINEAR, Constraint, ConstraintSet
+    model = VectorizedModel(1, 1, lambda X, U: U.copy(),
+                            lambda X, U: np.stack([np.zeros((len(X), 1)), np.ones((len(X), 1))], axis=2))
+    t = np.linspace(0.0, 1.0, 51)
+    cost = LeastSquaresCost(t, 3 * t[:, None], np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
+    cs = ConstraintSet(1, 1, np.array([-np.inf]), np.array([np.inf]), (Constraint("u <= 1", LINEAR, 1, 1.0, 1.0, -1.0),))
+    init = Trajectory(3 * t[:, None], np.zeros((50, 1)))
+    reg = RegulatorWeights(np.array([[100.0]]), np.array([[1.0]]))
+    notes = {}
+    for feasible in (False, True):
+        res = pronto(model, cost, np.zeros(1), init, reg,
+                     ProntoOptions(tol=1e-10, constraints=cs, max_iter=2, initial_feasible=feasible))
+        notes[feasible] = res.log[0].note
+    assert "scaled by" not in notes[False]
+    assert "scaled by 0.001 (stiffer projections left the model's domain or the constraints)" in notes[True]

@@ -53,6 +53,9 @@ class ProntoOptions:
     # True: the iterations too design K with Q and P1 scaled by the factor the initial projection needed
     # (the first of initial_regulator_scales that worked); False: with the regulator as given
     regulator_from_initial: bool = False
+    # with constraints: the initial curve's projection must also be strictly feasible (else the next, softer,
+    # scale; if none is, the first inside the model's domain)
+    initial_feasible: bool = False
     # fallback="lm" (trust_region.py)
     lm: LmOptions = field(default_factory=LmOptions)
     # fallback="tr" (steihaug.py)
@@ -143,18 +146,30 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     _, Fz = model.linearize(h, curve.X[:n], curve.U)
     first_note = ""
     init_scale = 1.0
+    in_domain = None          # (scale, trajectory, note) of the first projection inside the model's domain
+    why = "left the model's domain"
     for j, scale in enumerate(opt.initial_regulator_scales):
         try:
             traj = project(model, h, x0, curve,
                            lqr_gains(Fz, h, RegulatorWeights(scale * regulator.Q, regulator.R, scale * regulator.P1)),
                            cs)
-            init_scale = scale
-            break
         except ProjectionError as exc:
-            if j == len(opt.initial_regulator_scales) - 1:
+            if j == len(opt.initial_regulator_scales) - 1 and in_domain is None:
                 raise ProjectionError(f"projecting the initial curve: {exc}") from exc
-            first_note = (f"initial curve projected with the regulator's Q scaled by "
-                          f"{opt.initial_regulator_scales[j + 1]:g} (stiffer projections left the model's domain)")
+            continue
+        note = "" if j == 0 else (f"initial curve projected with the regulator's Q scaled by {scale:g} "
+                                  f"(stiffer projections {why})")
+        if in_domain is None:
+            in_domain = (scale, traj, note)
+        if opt.initial_feasible and cs is not None and not cost.feasible(traj.X, traj.U):
+            why = "left the model's domain or the constraints"
+            continue          # initial_feasible: a softer regulator whose projection is strictly feasible
+        in_domain = (scale, traj, note)
+        break
+    init_scale, traj, first_note = in_domain
+    if opt.initial_feasible and cs is not None and not cost.feasible(traj.X, traj.U):
+        first_note = (first_note + "; " if first_note else "") + \
+            "no initial projection strictly feasible: the first inside the model's domain"
     g = cost.value(traj.X, traj.U)
     log: list[IterationRecord] = []
     status, converged, K = "maximum iterations", False, None
