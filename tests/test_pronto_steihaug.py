@@ -167,3 +167,24 @@ def test_initial_feasible_takes_the_stiffest_regulator_whose_projection_is_stric
         notes[feasible] = res.log[0].note
     assert "scaled by" not in notes[False]
     assert "scaled by 0.001 (stiffer projections left the model's domain or the constraints)" in notes[True]
+
+
+def test_initial_margin_asks_the_initial_projection_to_stay_that_far_inside():
+    """The same start with initial_margin: no scale keeps u <= 1 - 0.9 (u exceeds 0.1 even at scale 0.001:
+    checked below), so the first projection inside the model's domain is taken, and the log says so."""
+    from harness.pronto.barrier import LINEAR, BarrierCost, Constraint, ConstraintSet
+    model = VectorizedModel(1, 1, lambda X, U: U.copy(),
+                            lambda X, U: np.stack([np.zeros((len(X), 1)), np.ones((len(X), 1))], axis=2))
+    t = np.linspace(0.0, 1.0, 51)
+    cost = LeastSquaresCost(t, 3 * t[:, None], np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
+    cs = ConstraintSet(1, 1, np.array([-np.inf]), np.array([np.inf]), (Constraint("u <= 1", LINEAR, 1, 1.0, 1.0, -1.0),))
+    init = Trajectory(3 * t[:, None], np.zeros((50, 1)))
+    reg = RegulatorWeights(np.array([[100.0]]), np.array([[1.0]]))
+    res = pronto(model, cost, np.zeros(1), init, reg,
+                 ProntoOptions(tol=1e-10, constraints=cs, max_iter=0, initial_regulator_scales=(0.001,)))
+    assert 0 < BarrierCost(cost, cs, 1e-4, 0.0).margin(res.traj.X, res.traj.U) < 0.9
+    res = pronto(model, cost, np.zeros(1), init, reg,
+                 ProntoOptions(tol=1e-10, constraints=cs, max_iter=1, initial_feasible=True, initial_margin=0.9))
+    assert "no initial projection strictly feasible" in res.log[0].note and "scaled by" not in res.log[0].note
+    with pytest.raises(ValueError, match="initial_margin"):
+        ProntoOptions(initial_margin=-1.0)

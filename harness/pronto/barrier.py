@@ -233,6 +233,11 @@ class BarrierCost:
         Z = self._z(X, U)
         return all(bool(np.all(c.raw(Z) > 0.0)) for c in self.constraints.barrier)
 
+    def margin(self, X, U) -> float:
+        """The smallest scaled value c_j(z_k) / s_j of the barrier constraints over the stage points."""
+        Z = self._z(X, U)
+        return min((float(np.min(c.raw(Z) / c.scale)) for c in self.constraints.barrier), default=np.inf)
+
     def max_step(self, traj, zeta, tau: float = 0.995) -> float:
         """Fraction to the boundary: the largest gamma <= 1 with c + gamma Dc.zeta >= (1 - tau) c at every
         stage point, for the barrier constraints (linearized), from a strictly feasible traj."""

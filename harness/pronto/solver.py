@@ -53,9 +53,11 @@ class ProntoOptions:
     # True: the iterations too design K with Q and P1 scaled by the factor the initial projection needed
     # (the first of initial_regulator_scales that worked); False: with the regulator as given
     regulator_from_initial: bool = False
-    # with constraints: the initial curve's projection must also be strictly feasible (else the next, softer,
-    # scale; if none is, the first inside the model's domain)
+    # with constraints: the initial curve's projection must also be strictly feasible, every barrier constraint's
+    # scaled value c_j / s_j above initial_margin (else the next, softer, scale; if none is, the first inside
+    # the model's domain)
     initial_feasible: bool = False
+    initial_margin: float = 0.0
     # fallback="lm" (trust_region.py)
     lm: LmOptions = field(default_factory=LmOptions)
     # fallback="tr" (steihaug.py)
@@ -80,6 +82,8 @@ class ProntoOptions:
             raise ValueError("initial_regulator_scales must be positive factors")
         if not (self.tol > 0 and self.max_iter >= 0 and 0 < self.armijo_c < 1 and 0 < self.armijo_beta < 1):
             raise ValueError("invalid PRONTO options")
+        if not self.initial_margin >= 0:
+            raise ValueError("initial_margin must be >= 0")
         if not (0 < self.barrier_eps_min <= self.barrier_eps0 and 0 < self.barrier_shrink < 1
                 and self.barrier_kappa > 0 and self.barrier_delta > 0):
             raise ValueError("invalid barrier options: need 0 < eps_min <= eps0, 0 < shrink < 1, kappa, delta > 0")
@@ -161,8 +165,10 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
                                   f"(stiffer projections {why})")
         if in_domain is None:
             in_domain = (scale, traj, note)
-        if opt.initial_feasible and cs is not None and not cost.feasible(traj.X, traj.U):
-            why = "left the model's domain or the constraints"
+        if opt.initial_feasible and cs is not None and not (cost.feasible(traj.X, traj.U)
+                                                            and cost.margin(traj.X, traj.U) > opt.initial_margin):
+            why = "left the model's domain or the constraints" + (f" (margin {opt.initial_margin:g})"
+                                                                    if opt.initial_margin > 0 else "")
             continue          # initial_feasible: a softer regulator whose projection is strictly feasible
         in_domain = (scale, traj, note)
         break
