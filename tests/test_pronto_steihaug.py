@@ -163,7 +163,8 @@ def test_initial_feasible_takes_the_stiffest_regulator_whose_projection_is_stric
     notes = {}
     for feasible in (False, True):
         res = pronto(model, cost, np.zeros(1), init, reg,
-                     ProntoOptions(tol=1e-10, constraints=cs, max_iter=2, initial_feasible=feasible))
+                     ProntoOptions(tol=1e-10, constraints=cs, max_iter=2, initial_feasible=feasible,
+                                   initial_margin=0.0))
         notes[feasible] = res.log[0].note
     assert "scaled by" not in notes[False]
     assert "scaled by 0.001 (stiffer projections left the model's domain or the constraints)" in notes[True]

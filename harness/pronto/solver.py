@@ -55,9 +55,12 @@ class ProntoOptions:
     regulator_from_initial: bool = False
     # with constraints: the initial curve's projection must also be strictly feasible, every barrier constraint's
     # scaled value c_j / s_j above initial_margin (else the next, softer, scale; if none is, the first inside
-    # the model's domain)
-    initial_feasible: bool = False
-    initial_margin: float = 0.0
+    # the model's domain). On by default: a start at a constraint (e.g. steering at its limit in a hairpin)
+    # cuts the first steps short by the fraction to the boundary; measured at the tire limit (docs/pronto.md)
+    # it turns the starts without continuation from the iteration cap into converged runs and leaves the
+    # continuation steps as they were
+    initial_feasible: bool = True
+    initial_margin: float = 0.1
     # fallback="lm" (trust_region.py)
     lm: LmOptions = field(default_factory=LmOptions)
     # fallback="tr" (steihaug.py)
