@@ -106,8 +106,8 @@ def fit_section_html(result: CalibrationResult) -> str:
         sens = f"forward sensitivity equations of the closed loop through the RK4 map, {sens_steps} steps per interval"
     elif p.simulation == "cosimulation":
         how = f"Open-loop Co-Simulation of the FMU replaying the measured inputs of {len(p.cases)} case(s)"
-        steps = (f"{p.sensitivity_substeps} steps per communication interval" if p.sensitivity_substeps
-                 else "steps of at most 0.01 s")
+        n = p.sensitivity_substeps
+        steps = (f"{n} step{'s' if n != 1 else ''} per communication interval" if n else "steps of at most 0.01 s")
         sens = f"forward sensitivity equations through the RK4 map, {steps}, restarted at each sample of the Co-Simulation"
     else:
         how = f"Open-loop replay of the measured inputs of {len(p.cases)} case(s) through the RK4 map"
