@@ -182,7 +182,8 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
     """The response of one case for one parameter set (a picklable task for an executor).
 
     simulation: where the residuals' signals come from. "cosimulation": the FMU's own Co-Simulation
-    (fmi2DoStep through the C replay loop, the inputs held: what `harness validate` compares), with the
+    (fmi2DoStep through the C replay loop, the inputs held over each interval as in the RK4 path; `harness
+    validate` replays them interpolated instead, fmi2SetRealInputDerivatives), with the
     sensitivities of the RK4 map of `sensitivity_substeps` steps per interval restarted at each
     communication point of that trajectory (their error, the RK4 map's against the Co-Simulation's, ~1e-9
     at 4 steps, changes a Gauss-Newton step, not the optimum); `substeps` is then unused. "rk4": the RK4
