@@ -703,6 +703,59 @@ Status instance_adjoint_derivative(Instance *c, const char *fn, const unsigned u
     return STATUS_OK;
 }
 
+/* The checks shared by the explicit-point derivative entry points (second and vector derivatives). */
+
+/* Every unknown must be a state, an input, a derivative or an output; else logged, STATUS_ERROR. */
+static Status check_unknowns(Instance *c, const char *fn, const unsigned vUnknown_ref[], size_t nUnknown)
+{
+    char detail[200];
+    for (size_t k = 0; k < nUnknown; k++) {
+        const unsigned vr = vUnknown_ref[k];
+        if (!ltcar_is_computed(vr) && state_index(vr) < 0 && input_index(vr) < 0) {
+            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
+                     (unsigned)vr);
+            return instance_fail(c, fn, detail);
+        }
+    }
+    return STATUS_OK;
+}
+
+/* Known k of the point: a continuous state or an input, given once (marked in given[]), its value finite
+ * and inside the variable's [min, max]. Returns its slot (state index, or LTCAR_NX + input index), or -1
+ * after logging the refusal (the instance is then in its error state). */
+static int known_slot(Instance *c, const char *fn, const unsigned vKnown_ref[], const double vKnown[], size_t k,
+                      int given[LTCAR_NX + LTCAR_NU])
+{
+    char detail[300];
+    const unsigned vr = vKnown_ref[k];
+    const int i = state_index(vr), j = input_index(vr);
+    if (i < 0 && j < 0) {
+        snprintf(detail, sizeof detail, "known value reference %u is not a continuous state or an input", (unsigned)vr);
+        instance_fail(c, fn, detail);
+        return -1;
+    }
+    const int slot = i >= 0 ? i : LTCAR_NX + j;
+    const VariableInfo *info = &VARIABLE_INFO[vr];
+    if (given[slot]) {
+        snprintf(detail, sizeof detail, "known %s is given twice (vKnown_ref[%zu])", info->name, k);
+        instance_fail(c, fn, detail);
+        return -1;
+    }
+    given[slot] = 1;
+    if (!isfinite(vKnown[k])) {
+        snprintf(detail, sizeof detail, "known %s = %g is not a finite number", info->name, vKnown[k]);
+        instance_fail(c, fn, detail);
+        return -1;
+    }
+    if (vKnown[k] < info->min || vKnown[k] > info->max) {
+        snprintf(detail, sizeof detail, "known %s = %.17g is outside its range [%g, %g]", info->name, vKnown[k],
+                 info->min, info->max);
+        instance_fail(c, fn, detail);
+        return -1;
+    }
+    return slot;
+}
+
 /* ===================================================================================================
  * BEGIN second directional derivatives (ltcar_fmi2GetSecondDirectionalDerivative, an LT-CAR extension
  * beside the FMI functions; docs/model.md, "Second derivatives"). Uses only the helpers above (CHECK,
@@ -755,14 +808,7 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
         CHECK_NOT_NULL(c, fn, vUnknown);
         if (K > 0) { CHECK_NOT_NULL(c, fn, dvUnknown); CHECK_NOT_NULL(c, fn, d2vUnknown); }
     }
-    for (size_t k = 0; k < nUnknown; k++) {
-        const unsigned vr = vUnknown_ref[k];
-        if (!ltcar_is_computed(vr) && state_index(vr) < 0 && input_index(vr) < 0) {
-            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
-                     (unsigned)vr);
-            return instance_fail(c, fn, detail);
-        }
-    }
+    if (check_unknowns(c, fn, vUnknown_ref, nUnknown) != STATUS_OK) return STATUS_ERROR;
     double y[LTCAR_NX], u[LTCAR_NU];
     current_state_and_input(c, y, u);
     /* the point as windowed numbers (fast), and as full ones (any seeds) where needed */
@@ -773,29 +819,9 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
     for (int i = 0; i < LTCAR_NU; i++) { input_w[i] = ad2w_const(u[i]); value[LTCAR_NX + i] = u[i]; }
     int given[LTCAR_NX + LTCAR_NU] = {0}, fits = 1;
     for (size_t k = 0; k < nKnown; k++) {
-        const unsigned vr = vKnown_ref[k];
-        const int i = state_index(vr), j = input_index(vr);
-        if (i < 0 && j < 0) {
-            snprintf(detail, sizeof detail, "known value reference %u is not a continuous state or an input",
-                     (unsigned)vr);
-            return instance_fail(c, fn, detail);
-        }
-        const int slot = i >= 0 ? i : LTCAR_NX + j;
-        const VariableInfo *info = &VARIABLE_INFO[vr];
-        if (given[slot]) {
-            snprintf(detail, sizeof detail, "known %s is given twice (vKnown_ref[%zu])", info->name, k);
-            return instance_fail(c, fn, detail);
-        }
-        given[slot] = 1;
-        if (!isfinite(vKnown[k])) {
-            snprintf(detail, sizeof detail, "known %s = %g is not a finite number", info->name, vKnown[k]);
-            return instance_fail(c, fn, detail);
-        }
-        if (vKnown[k] < info->min || vKnown[k] > info->max) {
-            snprintf(detail, sizeof detail, "known %s = %.17g is outside its range [%g, %g]", info->name, vKnown[k],
-                     info->min, info->max);
-            return instance_fail(c, fn, detail);
-        }
+        const int slot = known_slot(c, fn, vKnown_ref, vKnown, k, given);
+        if (slot < 0) return STATUS_ERROR;
+        const VariableInfo *info = &VARIABLE_INFO[vKnown_ref[k]];
         double *g = seed_g[slot], *h = seed_h[slot];
         for (size_t a = 0; a < K; a++) {
             g[a] = dvKnown[k * K + a];
@@ -814,7 +840,8 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
             }
         }
         value[slot] = vKnown[k];
-        if (ad2w_seeded(vKnown[k], (int)K, g, h, i >= 0 ? &state_w[i] : &input_w[j])) fits = 0;
+        if (ad2w_seeded(vKnown[k], (int)K, g, h, slot < LTCAR_NX ? &state_w[slot] : &input_w[slot - LTCAR_NX]))
+            fits = 0;
     }
     CarParameters p;
     CarEvaluation2w ew;
@@ -945,14 +972,7 @@ Status instance_vector_directional_derivative(Instance *c, const char *fn, const
         CHECK_NOT_NULL(c, fn, vUnknown);
         if (K > 0) CHECK_NOT_NULL(c, fn, dvUnknown);
     }
-    for (size_t k = 0; k < nUnknown; k++) {
-        const unsigned vr = vUnknown_ref[k];
-        if (!ltcar_is_computed(vr) && state_index(vr) < 0 && input_index(vr) < 0) {
-            snprintf(detail, sizeof detail, "unknown value reference %u is not a state, derivative or output",
-                     (unsigned)vr);
-            return instance_fail(c, fn, detail);
-        }
-    }
+    if (check_unknowns(c, fn, vUnknown_ref, nUnknown) != STATUS_OK) return STATUS_ERROR;
     double y[LTCAR_NX], u[LTCAR_NU];
     current_state_and_input(c, y, u);
     adv z[LTCAR_NX + LTCAR_NU]; /* states, then inputs */
@@ -960,29 +980,8 @@ Status instance_vector_directional_derivative(Instance *c, const char *fn, const
     for (int i = 0; i < LTCAR_NU; i++) z[LTCAR_NX + i] = adv_const(u[i]);
     int given[LTCAR_NX + LTCAR_NU] = {0};
     for (size_t k = 0; k < nKnown; k++) {
-        const unsigned vr = vKnown_ref[k];
-        const int i = state_index(vr), j = input_index(vr);
-        if (i < 0 && j < 0) {
-            snprintf(detail, sizeof detail, "known value reference %u is not a continuous state or an input",
-                     (unsigned)vr);
-            return instance_fail(c, fn, detail);
-        }
-        const int slot = i >= 0 ? i : LTCAR_NX + j;
-        const VariableInfo *info = &VARIABLE_INFO[vr];
-        if (given[slot]) {
-            snprintf(detail, sizeof detail, "known %s is given twice (vKnown_ref[%zu])", info->name, k);
-            return instance_fail(c, fn, detail);
-        }
-        given[slot] = 1;
-        if (!isfinite(vKnown[k])) {
-            snprintf(detail, sizeof detail, "known %s = %g is not a finite number", info->name, vKnown[k]);
-            return instance_fail(c, fn, detail);
-        }
-        if (vKnown[k] < info->min || vKnown[k] > info->max) {
-            snprintf(detail, sizeof detail, "known %s = %.17g is outside its range [%g, %g]", info->name, vKnown[k],
-                     info->min, info->max);
-            return instance_fail(c, fn, detail);
-        }
+        const int slot = known_slot(c, fn, vKnown_ref, vKnown, k, given);
+        if (slot < 0) return STATUS_ERROR;
         z[slot].v = vKnown[k];
         for (size_t a = 0; a < K; a++) z[slot].d[a] = dvKnown[k * K + a];
     }

@@ -17,6 +17,8 @@ from typing import Callable
 import numpy as np
 from scipy import stats
 
+from harness.calibration.intervals import pseudo_inverse
+
 # evaluate(theta, with_jacobian) -> (residuals (m,), Jacobian (m, n) or None) or None if the model refused
 Evaluation = tuple[np.ndarray, np.ndarray | None] | None
 
@@ -149,16 +151,10 @@ def confidence(residuals: np.ndarray, jacobian: np.ndarray, level: float = 0.95)
     singular = False
     try:
         # a pseudo-inverse with a relative cut: directions the data do not see get an infinite variance
-        w, V = np.linalg.eigh(H)
-        cut = w.max() * 1e-13 if w.size and w.max() > 0 else 0.0
-        inv_w = np.where(w > cut, 1.0 / np.where(w > cut, w, 1.0), np.inf)
-        singular = bool(np.any(~np.isfinite(inv_w)))
-        with np.errstate(invalid="ignore"):
-            cov = (V * np.where(np.isfinite(inv_w), inv_w, 0.0)) @ V.T * s2
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        if singular:
-            blind = np.abs(V[:, ~np.isfinite(inv_w)]).max(axis=1) > 1e-6
-            std = np.where(blind, np.inf, std)
+        Hinv, blind = pseudo_inverse(H)
+        singular = bool(blind.any())   # an eigenvector has a component > 1e-6: unseen <=> blind somewhere
+        cov = Hinv * s2
+        std = np.where(blind, np.inf, np.sqrt(np.maximum(np.diag(cov), 0.0)))
     except np.linalg.LinAlgError:
         cov = np.full((n, n), np.nan)
         std = np.full(n, np.inf)
