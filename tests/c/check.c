@@ -51,6 +51,20 @@ double rng_uniform(Rng *r) { return (double)(rng_next(r) >> 11) * (1.0 / 9007199
 double rng_range(Rng *r, double lo, double hi) { return lo + (hi - lo) * rng_uniform(r); }
 unsigned rng_below(Rng *r, unsigned n) { return n ? (unsigned)(rng_next(r) % n) : 0u; }
 
+void random_model_point(Rng *r, double z[9])
+{
+    z[0] = rng_range(r, -100, 100); z[1] = rng_range(r, -100, 100); z[2] = rng_range(r, -PI, PI);
+    z[3] = rng_range(r, 8.0, 30.0); z[4] = rng_range(r, -1.5, 1.5); z[5] = rng_range(r, -0.6, 0.6);
+    z[6] = rng_range(r, -0.15, 0.15); z[7] = rng_range(r, -0.12, 0.12); z[8] = rng_range(r, -0.12, 0.12);
+}
+
+void random_model_seeds(Rng *r, double *s, int k)
+{
+    static const double scale[9] = {1, 1, 0.5, 2, 0.5, 0.2, 0.05, 0.05, 0.05};
+    for (int i = 0; i < 9; i++)
+        for (int a = 0; a < k; a++) s[i * k + a] = scale[i] * rng_range(r, -1.0, 1.0);
+}
+
 double wall_seconds(void)
 {
     struct timespec ts;

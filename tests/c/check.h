@@ -32,6 +32,11 @@ uint64_t rng_next(Rng *r);
 double rng_uniform(Rng *r);                 /* [0, 1) */
 double rng_range(Rng *r, double lo, double hi);
 unsigned rng_below(Rng *r, unsigned n);     /* 0 .. n-1 */
+/* A random point z = (x, y, psi, v_x, v_y, psi_dot, delta, kappa_front, kappa_rear) inside the model's
+ * domain (forward speeds 8-30 m/s, moderate slips), and k random seed directions per variable, scaled to
+ * the variables (angles, speeds, slips): s[i * k + a] for variable i, direction a. */
+void random_model_point(Rng *r, double z[9]);
+void random_model_seeds(Rng *r, double *s, int k);
 
 double wall_seconds(void);
 int all_finite(const double *x, size_t n);

@@ -26,6 +26,7 @@ typedef fmi2Status second_fn(fmi2Component, const fmi2ValueReference[], size_t, 
                              fmi2Real[], fmi2Real[]);
 
 enum { NX = 6, NU = 3, NZ = NX + NU, K = 3, P = K * (K + 1) / 2 };
+_Static_assert(NZ == 9, "random_model_point fills the 6 states and 3 inputs");
 #define PAIR(n, a, b) ((a) * (2 * (n) - (a) + 1) / 2 + (b) - (a))
 
 typedef struct {
@@ -58,21 +59,6 @@ static int first_order(T *t, fmi2Component c, const double z[NZ], const double s
     return t->fmu.GetDirectionalDerivative(c, t->der, NX, t->known, NZ, s, df) == fmi2OK ? 0 : -1;
 }
 
-static void random_point(Rng *r, double z[NZ])
-{
-    z[0] = rng_range(r, -100, 100); z[1] = rng_range(r, -100, 100); z[2] = rng_range(r, -PI, PI);
-    z[3] = rng_range(r, 8.0, 30.0); z[4] = rng_range(r, -1.5, 1.5); z[5] = rng_range(r, -0.6, 0.6);
-    z[6] = rng_range(r, -0.15, 0.15); z[7] = rng_range(r, -0.12, 0.12); z[8] = rng_range(r, -0.12, 0.12);
-}
-
-/* Random seed directions, scaled to the variables (angles, speeds, slips). */
-static void random_seeds(Rng *r, double s[NZ * K])
-{
-    static const double scale[NZ] = {1, 1, 0.5, 2, 0.5, 0.2, 0.05, 0.05, 0.05};
-    for (int i = 0; i < NZ; i++)
-        for (int a = 0; a < K; a++) s[i * K + a] = scale[i] * rng_range(r, -1.0, 1.0);
-}
-
 static void test_accuracy(T *t, int variant, int loss, int n_points)
 {
     LogCapture lc;
@@ -85,8 +71,8 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
     int failures = 0;
     for (int q = 0; q < n_points; q++) {
         double z[NZ], s[NZ * K], S2[NZ * P], f[NX], df[NX * K], d2f[NX * P];
-        random_point(&r, z);
-        random_seeds(&r, s);
+        random_model_point(&r, z);
+        random_model_seeds(&r, s, K);
         if (t->second(c, t->known, NZ, z, K, s, NULL, t->der, NX, f, df, d2f) != fmi2OK) {
             failures++;
             note("point %d refused: %s", q, lc.text);

@@ -28,6 +28,7 @@ typedef fmi2Status vector_fn(fmi2Component, const fmi2ValueReference[], size_t, 
                              const fmi2ValueReference[], size_t, fmi2Real[], fmi2Real[]);
 
 enum { NX = 6, NU = 3, NZ = NX + NU, K = 6, NP = 6, NPAR = 35, NOUT = 6, NUNK = NX + NOUT };
+_Static_assert(NZ == 9, "random_model_point fills the 6 states and 3 inputs");
 
 /* the parameters of the model's equations (every real parameter but thresholds and solver settings) */
 static const char *const PARAMETERS[NPAR] = {
@@ -74,20 +75,6 @@ static int values_at(T *t, fmi2Component c, const double z[NZ], double y[NUNK])
     return t->fmu.GetReal(c, t->unknown, NUNK, y) == fmi2OK ? 0 : -1;
 }
 
-static void random_point(Rng *r, double z[NZ])
-{
-    z[0] = rng_range(r, -100, 100); z[1] = rng_range(r, -100, 100); z[2] = rng_range(r, -PI, PI);
-    z[3] = rng_range(r, 8.0, 30.0); z[4] = rng_range(r, -1.5, 1.5); z[5] = rng_range(r, -0.6, 0.6);
-    z[6] = rng_range(r, -0.15, 0.15); z[7] = rng_range(r, -0.12, 0.12); z[8] = rng_range(r, -0.12, 0.12);
-}
-
-static void random_seeds(Rng *r, double s[NZ * K])
-{
-    static const double scale[NZ] = {1, 1, 0.5, 2, 0.5, 0.2, 0.05, 0.05, 0.05};
-    for (int i = 0; i < NZ; i++)
-        for (int a = 0; a < K; a++) s[i * K + a] = scale[i] * rng_range(r, -1.0, 1.0);
-}
-
 static void test_accuracy(T *t, int variant, int loss, int n_points)
 {
     LogCapture lc;
@@ -100,8 +87,8 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
     int failures = 0, compared = 0;
     for (int q = 0; q < n_points; q++) {
         double z[NZ], s[NZ * K], y[NUNK], dy[NUNK * K], y0[NUNK];
-        random_point(&r, z);
-        random_seeds(&r, s);
+        random_model_point(&r, z);
+        random_model_seeds(&r, s, K);
         /* values, and states/inputs only: GetDerivatives, GetReal and GetDirectionalDerivative */
         if (t->vector(c, t->known, NZ, z, K, s, NULL, 0, NULL, t->unknown, NUNK, y, dy) != fmi2OK ||
             values_at(t, c, z, y0)) {
