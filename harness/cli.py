@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import io
+import os
 import sys
 
 from harness.commands.common import EXIT_BAD_INPUT, EXIT_CODES, EXIT_INTERNAL, EXIT_INTERRUPTED
@@ -82,9 +84,57 @@ def one_line(exc: BaseException) -> str:
     return "; ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
+class ReaderTolerantOutput(io.TextIOBase):
+    """Standard output that a reader closing early (`... | head`) cannot break: from the first broken pipe
+    on, further output is dropped and the command goes on to write its files (a closed pipe must not cost
+    the results); the descriptor is pointed at the null device so that the interpreter's last flush is
+    quiet too."""
+
+    def __init__(self, stream) -> None:
+        super().__init__()
+        self._stream = stream
+        self.reader_closed = False
+
+    def write(self, text: str) -> int:
+        if not self.reader_closed:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.reader_closed:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop()
+
+    def _drop(self) -> None:
+        self.reader_closed = True
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._stream.fileno())
+            os.close(null)
+        except (OSError, ValueError, io.UnsupportedOperation):   # not a real descriptor (e.g. captured)
+            pass
+
+    def isatty(self) -> bool:
+        return self._stream.isatty()
+
+    def fileno(self) -> int:
+        return self._stream.fileno()
+
+    @property
+    def encoding(self):  # type: ignore[override]
+        return getattr(self._stream, "encoding", "utf-8")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     debug = bool(getattr(args, "debug", False))
+    stdout = sys.stdout
+    sys.stdout = ReaderTolerantOutput(stdout)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
@@ -103,3 +153,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"internal error: {type(exc).__name__}: {one_line(exc)} (a bug in the harness: rerun with --debug "
               f"for the traceback)", file=sys.stderr)
         return EXIT_INTERNAL
+    finally:
+        sys.stdout.flush()
+        sys.stdout = stdout

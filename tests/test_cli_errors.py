@@ -237,3 +237,19 @@ def test_debug_shows_the_traceback(bad_fmus):
     assert p.returncode != 0 and "Traceback (most recent call last)" in p.stderr and "FmuFileError" in p.stderr
     p = _harness("simulate", "--fmu", str(bad_fmus["text"]), "--debug")   # also after the command
     assert "Traceback (most recent call last)" in p.stderr
+
+
+def test_a_reader_closing_the_output_early_does_not_cost_the_results(tmp_path):
+    """`python -m harness simulate ... | head -c 1`: the rest of the output is dropped, the run goes on and
+    writes its file, and no traceback appears."""
+    out = tmp_path / "trajectory.csv"
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "harness", "simulate", "--stop", "3", "--rows", "200",
+                             "--out", str(out)], cwd=REPO_ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    assert proc.stdout.read(1)       # the first byte, then the reader goes away
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert out.exists() and len(out.read_text().splitlines()) > 100

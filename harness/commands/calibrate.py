@@ -136,8 +136,9 @@ def run(args: argparse.Namespace) -> int:
         result = calibrate(problem, executor, max_iterations=args.max_iterations, intervals=args.intervals)
     finally:
         executor.close()
-    print_table(result)
+    # the files first: a closed standard output (`| head`) must not cost the results
     files = write_outputs(result, car, args.out, args.holdout, args.reference_dir, car_source=args.car)
+    print_table(result)
     if result.holdout:
         from harness.validation import print_summary
         print("held-out cases, calibrated car:")
