@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pronto_problems import linear_model, linear_quadratic_cost
 
 from harness.fmi import DEFAULT_FMU
 from harness.pronto.barrier import (
@@ -168,13 +169,7 @@ def test_lm_best_compares_the_lm_step_with_the_first_order_direction():
 
 def test_lm_keeps_exact_newton_on_a_positive_definite_problem():
     """A linear-quadratic problem: one exact Newton step, never a regularized one."""
-    A = np.array([[0.0, 1.0], [-2.0, -0.5]])
-    B = np.array([[0.0], [1.0]])
-    model = VectorizedModel(2, 1, lambda X, U: X @ A.T + U @ B.T,
-                            lambda X, U: np.broadcast_to(np.hstack([A, B]), (len(X), 2, 3)).copy())
-    t = np.linspace(0.0, 5.0, 101)
-    cost = LeastSquaresCost(t, np.column_stack([np.sin(t), np.cos(t)]), np.zeros((101, 1)), np.diag([10.0, 1.0]),
-                            [0.1], np.diag([5.0, 5.0]))
+    model, cost = linear_model(), linear_quadratic_cost()
     res = pronto(model, cost, np.zeros(2), Trajectory(np.zeros((101, 2)), np.zeros((100, 1))),
                  RegulatorWeights(np.eye(2), np.eye(1)), ProntoOptions(tol=1e-12, fallback="lm"))
     assert res.converged and res.iterations == 1 and res.log[0].direction == SECOND_ORDER

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pronto_problems import linear_model
 
 from harness.fmi import DEFAULT_FMU
 from harness.presets import resolve_car
@@ -15,13 +16,6 @@ from harness.pronto.search_direction import FIRST_ORDER, SECOND_ORDER
 from harness.pronto.solver import ProntoOptions, pronto
 
 needs_fmu = pytest.mark.skipif(not DEFAULT_FMU.is_file(), reason="build the FMU with `make fmu`")
-
-
-def linear_model():
-    A = np.array([[0.0, 1.0], [-2.0, -0.5]])
-    B = np.array([[0.0], [1.0]])
-    return VectorizedModel(2, 1, lambda X, U: X @ A.T + U @ B.T,
-                           lambda X, U: np.broadcast_to(np.hstack([A, B]), (len(X), 2, 3)).copy())
 
 
 def test_linear_quadratic_problem_converges_in_one_newton_step():

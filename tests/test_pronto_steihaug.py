@@ -2,6 +2,7 @@
 space, truncated conjugate gradients, and fallback="tr" in the solver."""
 import numpy as np
 import pytest
+from pronto_problems import input_limited_problem, linear_model, linear_quadratic_cost
 
 from harness.pronto import lq
 from harness.pronto.cost import LeastSquaresCost
@@ -95,13 +96,7 @@ def test_trust_region_fallback_then_exact_newton_steps():
 
 def test_iterations_keep_the_regulator_scale_of_the_initial_projection():
     """regulator_from_initial: K of the iterations is designed with Q, P1 scaled as in the initial projection."""
-    A = np.array([[0.0, 1.0], [-2.0, -0.5]])
-    B = np.array([[0.0], [1.0]])
-    model = VectorizedModel(2, 1, lambda X, U: X @ A.T + U @ B.T,
-                            lambda X, U: np.broadcast_to(np.hstack([A, B]), (len(X), 2, 3)).copy())
-    t = np.linspace(0.0, 5.0, 101)
-    cost = LeastSquaresCost(t, np.column_stack([np.sin(t), np.cos(t)]), np.zeros((101, 1)), np.diag([10.0, 1.0]),
-                            [0.1], np.diag([5.0, 5.0]))
+    model, cost = linear_model(), linear_quadratic_cost()
     reg = RegulatorWeights(np.eye(2), np.eye(1), np.eye(2))
     init = Trajectory(np.zeros((101, 2)), np.zeros((100, 1)))
     for from_initial, s in ((False, 1.0), (True, 0.1)):
@@ -152,14 +147,7 @@ def test_initial_feasible_takes_the_stiffest_regulator_whose_projection_is_stric
     """x' = u with the barrier constraint u <= 1 (not saturated), started from the curve x = 3 t, u = 0:
     tracked stiffly, the projection needs u near 3; with initial_feasible the initial projection falls back
     to the first regulator scale whose projection keeps u < 1 (here 0.001), and says so."""
-    from harness.pronto.barrier import LINEAR, Constraint, ConstraintSet
-    model = VectorizedModel(1, 1, lambda X, U: U.copy(),
-                            lambda X, U: np.stack([np.zeros((len(X), 1)), np.ones((len(X), 1))], axis=2))
-    t = np.linspace(0.0, 1.0, 51)
-    cost = LeastSquaresCost(t, 3 * t[:, None], np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
-    cs = ConstraintSet(1, 1, np.array([-np.inf]), np.array([np.inf]), (Constraint("u <= 1", LINEAR, 1, 1.0, 1.0, -1.0),))
-    init = Trajectory(3 * t[:, None], np.zeros((50, 1)))
-    reg = RegulatorWeights(np.array([[100.0]]), np.array([[1.0]]))
+    model, cost, cs, init, reg = input_limited_problem()
     notes = {}
     for feasible in (False, True):
         res = pronto(model, cost, np.zeros(1), init, reg,
@@ -173,14 +161,8 @@ def test_initial_feasible_takes_the_stiffest_regulator_whose_projection_is_stric
 def test_initial_margin_asks_the_initial_projection_to_stay_that_far_inside():
     """The same start with initial_margin: no scale keeps u <= 1 - 0.9 (u exceeds 0.1 even at scale 0.001:
     checked below), so the first projection inside the model's domain is taken, and the log says so."""
-    from harness.pronto.barrier import LINEAR, BarrierCost, Constraint, ConstraintSet
-    model = VectorizedModel(1, 1, lambda X, U: U.copy(),
-                            lambda X, U: np.stack([np.zeros((len(X), 1)), np.ones((len(X), 1))], axis=2))
-    t = np.linspace(0.0, 1.0, 51)
-    cost = LeastSquaresCost(t, 3 * t[:, None], np.zeros((51, 1)), [[1.0]], [[1e-3]], [[1.0]])
-    cs = ConstraintSet(1, 1, np.array([-np.inf]), np.array([np.inf]), (Constraint("u <= 1", LINEAR, 1, 1.0, 1.0, -1.0),))
-    init = Trajectory(3 * t[:, None], np.zeros((50, 1)))
-    reg = RegulatorWeights(np.array([[100.0]]), np.array([[1.0]]))
+    from harness.pronto.barrier import BarrierCost
+    model, cost, cs, init, reg = input_limited_problem()
     res = pronto(model, cost, np.zeros(1), init, reg,
                  ProntoOptions(tol=1e-10, constraints=cs, max_iter=0, initial_regulator_scales=(0.001,)))
     assert 0 < BarrierCost(cost, cs, 1e-4, 0.0).margin(res.traj.X, res.traj.U) < 0.9

@@ -58,6 +58,14 @@ void random_model_point(Rng *r, double z[9])
     z[6] = rng_range(r, -0.15, 0.15); z[7] = rng_range(r, -0.12, 0.12); z[8] = rng_range(r, -0.12, 0.12);
 }
 
+void model_vrs(const ModelDescription *md, fmi2ValueReference known[9], fmi2ValueReference der[6])
+{
+    static const char *const names[9] = {"x", "y", "psi", "v_x", "v_y", "psi_dot", "delta", "kappa_front", "kappa_rear"};
+    static const char *const ders[6] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)", "der(psi_dot)"};
+    for (int i = 0; i < 9; i++) known[i] = md_vr(md, names[i]);
+    for (int i = 0; i < 6; i++) der[i] = md_vr(md, ders[i]);
+}
+
 void random_model_seeds(Rng *r, double *s, int k)
 {
     static const double scale[9] = {1, 1, 0.5, 2, 0.5, 0.2, 0.05, 0.05, 0.05};

@@ -37,6 +37,9 @@ unsigned rng_below(Rng *r, unsigned n);     /* 0 .. n-1 */
  * the variables (angles, speeds, slips): s[i * k + a] for variable i, direction a. */
 void random_model_point(Rng *r, double z[9]);
 void random_model_seeds(Rng *r, double *s, int k);
+/* The value references of the model's 6 states and 3 inputs (in random_model_point's order) and of the
+ * 6 state derivatives. */
+void model_vrs(const ModelDescription *md, fmi2ValueReference known[9], fmi2ValueReference der[6]);
 
 double wall_seconds(void);
 int all_finite(const double *x, size_t n);

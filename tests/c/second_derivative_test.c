@@ -271,10 +271,7 @@ int main(int argc, char **argv)
     void *sym = dlsym(t->fmu.handle, "ltcar_fmi2GetSecondDirectionalDerivative");
     if (!check(sym != NULL, "the FMU exports ltcar_fmi2GetSecondDirectionalDerivative")) return check_summary();
     memcpy(&t->second, &sym, sizeof sym);
-    static const char *const names[NZ] = {"x", "y", "psi", "v_x", "v_y", "psi_dot", "delta", "kappa_front", "kappa_rear"};
-    static const char *const ders[NX] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)", "der(psi_dot)"};
-    for (int i = 0; i < NZ; i++) t->known[i] = md_vr(&t->md, names[i]);
-    for (int i = 0; i < NX; i++) t->der[i] = md_vr(&t->md, ders[i]);
+    model_vrs(&t->md, t->known, t->der);
     printf("C test of the second directional derivatives: %s\n", argv[1]);
     for (int variant = 1; variant <= 3; variant++)
         for (int loss = 1; loss <= 2; loss++) test_accuracy(t, variant, loss, 8);

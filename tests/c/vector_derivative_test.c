@@ -305,10 +305,7 @@ int main(int argc, char **argv)
     void *sym = dlsym(t->fmu.handle, "ltcar_fmi2GetVectorDirectionalDerivative");
     if (!check(sym != NULL, "the FMU exports ltcar_fmi2GetVectorDirectionalDerivative")) return check_summary();
     memcpy(&t->vector, &sym, sizeof sym);
-    static const char *const names[NZ] = {"x", "y", "psi", "v_x", "v_y", "psi_dot", "delta", "kappa_front", "kappa_rear"};
-    static const char *const ders[NX] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)", "der(psi_dot)"};
-    for (int i = 0; i < NZ; i++) t->known[i] = md_vr(&t->md, names[i]);
-    for (int i = 0; i < NX; i++) t->unknown[i] = md_vr(&t->md, ders[i]);
+    model_vrs(&t->md, t->known, t->unknown);   /* the unknowns: the state derivatives, then the outputs */
     for (int i = 0; i < NOUT; i++) t->unknown[NX + i] = md_vr(&t->md, OUTPUTS[i]);
     for (int i = 0; i < NPAR; i++) {
         const ModelVariable *v = md_find(&t->md, PARAMETERS[i]);
