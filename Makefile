@@ -167,9 +167,17 @@ $(BENCH_C): benchmarks/bench_derivative.c fmu_src/ltcar_model.c $(MODEL_HDR) $(G
 	$(CC) $(filter-out -fPIC -fvisibility=hidden,$(CFLAGS)) -I$(FMPY_C) -Ibuild/generated -Ifmu_src \
 	  benchmarks/bench_derivative.c fmu_src/ltcar_model.c -o $@ -ldl -lm
 
-bench: $(FMU) $(KERNELS) $(BENCH_C)
+# the derivatives PRONTO needs at one RK4 stage point: first-order calls against the second-order entry point
+BENCH_STAGE := build/bench/bench_stage_derivatives
+$(BENCH_STAGE): benchmarks/bench_stage_derivatives.c $(GEN_HDR) $(STAMP)
+	@mkdir -p $(dir $@)
+	$(CC) $(filter-out -fPIC -fvisibility=hidden,$(CFLAGS)) -I$(FMPY_C) -Ibuild/generated -Ifmu_src \
+	  benchmarks/bench_stage_derivatives.c -o $@ -ldl -lm
+
+bench: $(FMU) $(KERNELS) $(BENCH_C) $(BENCH_STAGE)
 	$(VPY) -m pip install --disable-pip-version-check --progress-bar off -e '.[bench]'
 	$(VPY) benchmarks/bench_fmu.py --c-bench $(BENCH_C)
+	$(BENCH_STAGE) $(SO)
 
 # regenerate every reference trace (commonroad MB + driver) and refit the matching LT-CAR car
 reference: $(FMU)

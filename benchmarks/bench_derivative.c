@@ -76,6 +76,7 @@ static void default_parameters(CarParameters *p)
     p->det_tolerance = START(VR_det_tolerance);
     p->variant = (LtcarVariant)START(VR_variant);
     p->loss_form = (LtcarLossForm)START(VR_loss_function_form);
+    p->derivatives_only = 0;
 #undef TIRE
 #undef START
 }

@@ -26,6 +26,11 @@
  *   ad2w  room for a window of AD2_WINDOW consecutive parameters: smaller numbers,
  *         so faster; a result that does not fit is marked overflowed (ad2w_overflowed)
  *         and the caller evaluates again with ad2.
+ *   ad2t  exactly two parameters, no ranges, by value: a tire's coefficients as
+ *         functions of its own two slips (kappa, beta), evaluated on these small
+ *         numbers and then lifted to the model's parameters by the second-order
+ *         chain rule (binary_to): the Magic Formula's many operations then cost 5
+ *         derivatives each, not up to 27 (preaccumulation; ltcar_model.c).
  *
  * Cost: a number is a few hundred bytes, so the operations are macros that pass
  * their operands by address (the member array s of a struct returned by a
@@ -60,6 +65,59 @@ enum { AD2_V = 0, AD2_LO = 1, AD2_HI = 2, AD2_G = 3 };
 #undef AD2_T
 #undef AD2_F
 #undef AD2_W
+
+/* ad2t: exactly two parameters, every derivative stored (no ranges), passed by value */
+typedef struct {
+    double v, g[2], h[3]; /* value, d/dp_0, d/dp_1, d2/dp_0^2, d2/dp_0 dp_1, d2/dp_1^2 */
+} ad2t;
+
+static inline ad2t ad2t_const(double v) { return (ad2t){v, {0.0, 0.0}, {0.0, 0.0, 0.0}}; }
+/* p_i itself, at value v */
+static inline ad2t ad2t_parameter(double v, int i) { return (ad2t){v, {i == 0, i == 1}, {0.0, 0.0, 0.0}}; }
+/* r = phi(a): r' = f1 a', r'' = f1 a'' + f2 a' a'^T */
+static inline ad2t ad2t_unary(ad2t a, double f, double f1, double f2)
+{
+    return (ad2t){f, {f1 * a.g[0], f1 * a.g[1]},
+                  {f1 * a.h[0] + f2 * a.g[0] * a.g[0], f1 * a.h[1] + f2 * a.g[0] * a.g[1],
+                   f1 * a.h[2] + f2 * a.g[1] * a.g[1]}};
+}
+/* r = phi(a, b), the second-order chain rule of ad2_impl.h's binary_to */
+static inline ad2t ad2t_binary(ad2t a, ad2t b, double f, double fa, double fb, double faa, double fab, double fbb)
+{
+    ad2t r = {f, {fa * a.g[0] + fb * b.g[0], fa * a.g[1] + fb * b.g[1]}, {0.0, 0.0, 0.0}};
+    static const int I[3] = {0, 0, 1}, J[3] = {0, 1, 1};
+    for (int q = 0; q < 3; q++) {
+        const int i = I[q], j = J[q];
+        r.h[q] = fa * a.h[q] + fb * b.h[q] + faa * a.g[i] * a.g[j] + fab * (a.g[i] * b.g[j] + b.g[i] * a.g[j])
+                 + fbb * b.g[i] * b.g[j];
+    }
+    return r;
+}
+static inline ad2t ad2t_add(ad2t a, ad2t b) { return ad2t_binary(a, b, a.v + b.v, 1.0, 1.0, 0.0, 0.0, 0.0); }
+static inline ad2t ad2t_sub(ad2t a, ad2t b) { return ad2t_binary(a, b, a.v - b.v, 1.0, -1.0, 0.0, 0.0, 0.0); }
+static inline ad2t ad2t_scale(double c, ad2t a) { return ad2t_unary(a, c * a.v, c, 0.0); }
+static inline ad2t ad2t_neg(ad2t a) { return ad2t_unary(a, -a.v, -1.0, 0.0); }
+static inline ad2t ad2t_addc(ad2t a, double c) { a.v += c; return a; }
+static inline ad2t ad2t_mul(ad2t a, ad2t b) { return ad2t_binary(a, b, a.v * b.v, b.v, a.v, 0.0, 1.0, 0.0); }
+static inline ad2t ad2t_div(ad2t a, ad2t b)
+{
+    const double ib = 1.0 / b.v, r = a.v / b.v;
+    return ad2t_binary(a, b, r, ib, -r * ib, 0.0, -ib * ib, 2.0 * r * ib * ib);
+}
+static inline ad2t ad2t_sq(ad2t a) { return ad2t_unary(a, a.v * a.v, 2.0 * a.v, 2.0); }
+static inline ad2t ad2t_sqrt(ad2t a)
+{
+    const double s = sqrt(a.v);
+    if (!(s > 0.0)) return ad2t_const(s);
+    return ad2t_unary(a, s, 0.5 / s, -0.25 / (s * a.v));
+}
+static inline ad2t ad2t_sin(ad2t a) { const double s = sin(a.v), c = cos(a.v); return ad2t_unary(a, s, c, -s); }
+static inline ad2t ad2t_cos(ad2t a) { const double s = sin(a.v), c = cos(a.v); return ad2t_unary(a, c, -s, -c); }
+static inline ad2t ad2t_atan(ad2t a)
+{
+    const double q = 1.0 / (1.0 + a.v * a.v);
+    return ad2t_unary(a, atan(a.v), q, -2.0 * a.v * q * q);
+}
 
 /* S(op) of the model body: the operands by address (lvalues or temporaries alike) */
 #define ad2_add(a, b) ad2_add_p((a).s, (b).s)

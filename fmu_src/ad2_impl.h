@@ -291,6 +291,147 @@ static inline int AD2_F(is_finite_p)(const double *a)
     return 1;
 }
 
+/* ------------------------------------------------------------ the extended mass matrix's system */
+
+/* Solves A z = rhs (n <= 5): the values by Gaussian elimination with partial pivoting on the values (the
+ * operations of the generic solve in ltcar_model_body.h, so the same values), the derivatives by
+ * differentiating A z = rhs with the same factors (equation (12) solved once per derivative, not in
+ * second-order arithmetic):
+ *     A z_a = rhs_a - A_a z,     A z_ab = rhs_ab - A_ab z - A_a z_b - A_b z_a.
+ * The results depend on the union of the ranges of A and rhs (overflowed if wider than the window, or if
+ * an entry is). Returns the determinant as a constant: for evaluations that want the state derivatives
+ * alone (its derivatives are not computed). */
+static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5], AD2_T z[5])
+{
+    double a[5][5], b[5], f[5][5] = {{0.0}}, det = 1.0, zv[5], rdiag[5];
+    int perm[5];
+    for (int i = 0; i < n; i++) {
+        perm[i] = i;
+        b[i] = rhs[i].s[AD2_V];
+        for (int j = 0; j < n; j++) a[i][j] = A[i][j].s[AD2_V];
+    }
+    for (int k = 0; k < n; k++) {
+        int piv = k;
+        for (int i = k + 1; i < n; i++)
+            if (fabs(a[i][k]) > fabs(a[piv][k])) piv = i;
+        if (piv != k) {
+            for (int j = 0; j < n; j++) { double t = a[k][j]; a[k][j] = a[piv][j]; a[piv][j] = t; }
+            double t = b[k]; b[k] = b[piv]; b[piv] = t;
+            int q = perm[k]; perm[k] = perm[piv]; perm[piv] = q;
+            for (int j = 0; j < k; j++) { t = f[k][j]; f[k][j] = f[piv][j]; f[piv][j] = t; } /* P A = L U */
+            det = -det;
+        }
+        det = det * a[k][k];
+        if (a[k][k] == 0.0) {
+            for (int i = 0; i < n; i++) z[i] = AD2_F(const)(NAN);
+            return AD2_F(const)(0.0);
+        }
+        for (int i = k + 1; i < n; i++) {
+            f[i][k] = a[i][k] / a[k][k];
+            for (int j = k; j < n; j++) a[i][j] = a[i][j] - f[i][k] * a[k][j];
+            b[i] = b[i] - f[i][k] * b[k];
+        }
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < n; j++) s = s - a[i][j] * zv[j];
+        zv[i] = s / a[i][i];
+        rdiag[i] = 1.0 / a[i][i];
+    }
+    /* the union of the ranges */
+    int lo = AD2_N, hi = 0, over = 0;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j <= n; j++) {
+            const double *e = j < n ? A[i][j].s : rhs[i].s;
+            const int el = (int)e[AD2_LO], eh = (int)e[AD2_HI];
+            if (el < 0) over = 1;
+            else if (el < eh) { if (el < lo) lo = el; if (eh > hi) hi = eh; }
+        }
+    const AD2_T D = AD2_F(const)(det);
+    if (over || hi - lo > AD2_W) {
+        for (int i = 0; i < n; i++) { z[i].s[AD2_V] = zv[i]; z[i].s[AD2_LO] = z[i].s[AD2_HI] = -1.0; }
+        return D;
+    }
+    if (lo >= hi) {
+        for (int i = 0; i < n; i++) z[i] = AD2_F(const)(zv[i]);
+        return D;
+    }
+    const int w = hi - lo, np = w * (w + 1) / 2;
+    /* right-hand sides: r[i][g] first derivatives (g < w), r[i][w + pair] second ones, by rows of A */
+    double r[5][AD2_W + AD2_WH];
+    for (int i = 0; i < n; i++) {
+        double *ri = r[i], *rh = ri + w;
+        memset(ri, 0, sizeof(double) * (size_t)(w + np));
+        const double *e = rhs[i].s;
+        const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
+        for (int p = 0; p < m; p++) {
+            ri[o + p] = e[AD2_G + p];
+            for (int q = p; q < m; q++) rh[AD2_PAIR(w, o + p, o + q)] = e[AD2_ROW(AD2_W, p) + q];
+        }
+    }
+    /* - A_a z */
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            const double *e = A[i][j].s;
+            const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
+            for (int p = 0; p < m; p++) r[i][o + p] -= e[AD2_G + p] * zv[j];
+        }
+    /* the first derivatives: z_a = U^-1 L^-1 P r_a */
+    double zg[5][AD2_W];
+    for (int g = 0; g < w; g++) {
+        double t[5];
+        for (int i = 0; i < n; i++) {
+            double v = r[perm[i]][g];
+            for (int k = 0; k < i; k++) v -= f[i][k] * t[k];
+            t[i] = v;
+        }
+        for (int i = n - 1; i >= 0; i--) {
+            double v = t[i];
+            for (int j = i + 1; j < n; j++) v -= a[i][j] * zg[j][g];
+            zg[i][g] = v * rdiag[i];
+        }
+    }
+    /* - A_ab z - A_a z_b - A_b z_a */
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            const double *e = A[i][j].s;
+            const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
+            double *rh = r[i] + w;
+            for (int p = 0; p < m; p++) {
+                const double ga = e[AD2_G + p];
+                for (int q = 0; q < w; q++) { /* A_a z_b over the pairs (o + p, q) */
+                    const int pa = o + p;
+                    rh[pa <= q ? AD2_PAIR(w, pa, q) : AD2_PAIR(w, q, pa)] -= ga * zg[j][q] * (pa == q ? 2.0 : 1.0);
+                }
+                for (int q = p; q < m; q++) rh[AD2_PAIR(w, o + p, o + q)] -= e[AD2_ROW(AD2_W, p) + q] * zv[j];
+            }
+        }
+    double zh[5][AD2_WH];
+    for (int pq = 0; pq < np; pq++) {
+        double t[5];
+        for (int i = 0; i < n; i++) {
+            double v = r[perm[i]][w + pq];
+            for (int k = 0; k < i; k++) v -= f[i][k] * t[k];
+            t[i] = v;
+        }
+        for (int i = n - 1; i >= 0; i--) {
+            double v = t[i];
+            for (int j = i + 1; j < n; j++) v -= a[i][j] * zh[j][pq];
+            zh[i][pq] = v * rdiag[i];
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        z[i].s[AD2_V] = zv[i];
+        z[i].s[AD2_LO] = lo;
+        z[i].s[AD2_HI] = hi;
+        for (int p = 0; p < w; p++) {
+            z[i].s[AD2_G + p] = zg[i][p];
+            for (int q = p; q < w; q++) z[i].s[AD2_ROW(AD2_W, p) + q] = zh[i][AD2_PAIR(w, p, q)];
+        }
+    }
+    return D;
+}
+
 #undef AD2_WH
 #undef AD2_HOFF
 #undef AD2_SZ

@@ -764,6 +764,18 @@ static int known_slot(Instance *c, const char *fn, const unsigned vKnown_ref[], 
  * names of the exported FMI 2.0 function (fmi2Functions.c), which its messages use.
  * =================================================================================================== */
 
+/* 1 if the unknowns are state derivatives (or states and inputs) alone: the model can skip its outputs */
+static int only_state_derivatives(const unsigned vUnknown_ref[], size_t nUnknown)
+{
+    for (size_t k = 0; k < nUnknown; k++) {
+        const unsigned vr = vUnknown_ref[k];
+        int is_derivative = 0;
+        for (int i = 0; i < LTCAR_NX; i++) is_derivative |= (unsigned)DERIVATIVE_VRS[i] == vr;
+        if (!is_derivative && ltcar_is_computed(vr)) return 0;
+    }
+    return 1;
+}
+
 /* Second-order directional derivatives at an explicit point, with the instance's current parameters.
  *
  *   vKnown_ref[nKnown], vKnown[nKnown]   states and/or inputs and their values at the point (the other
@@ -831,8 +843,8 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
                 return instance_fail(c, fn, detail);
             }
         }
-        for (size_t q = 0; q < P; q++) {
-            h[q] = d2vKnown ? d2vKnown[k * P + q] : 0.0;
+        for (size_t q = 0; q < P && d2vKnown; q++) {
+            h[q] = d2vKnown[k * P + q];
             if (!isfinite(h[q])) {
                 snprintf(detail, sizeof detail, "second-order seed d2vKnown[%zu] (%s) is not finite", k * P + q,
                          info->name);
@@ -840,12 +852,15 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
             }
         }
         value[slot] = vKnown[k];
-        if (ad2w_seeded(vKnown[k], (int)K, g, h, slot < LTCAR_NX ? &state_w[slot] : &input_w[slot - LTCAR_NX]))
+        /* without second-order seeds (NULL: zero) the seeds' second derivatives are not looked at */
+        if (ad2w_seeded(vKnown[k], (int)K, g, d2vKnown ? h : NULL,
+                        slot < LTCAR_NX ? &state_w[slot] : &input_w[slot - LTCAR_NX]))
             fits = 0;
     }
     CarParameters p;
     CarEvaluation2w ew;
     ltcar_parameters(c->s.real, c->s.integer, &p);
+    p.derivatives_only = only_state_derivatives(vUnknown_ref, nUnknown);
     /* the windowed numbers where every result fits their window (unit seeds, the usual case) */
     int full = !fits;
     if (fits) {
@@ -861,7 +876,7 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
         CarEvaluation2 e;
         for (int i = 0; i < LTCAR_NX + LTCAR_NU; i++) {
             ad2 *z = i < LTCAR_NX ? &state[i] : &input[i - LTCAR_NX];
-            if (given[i]) ad2_seeded(value[i], (int)K, seed_g[i], seed_h[i], z);
+            if (given[i]) ad2_seeded(value[i], (int)K, seed_g[i], d2vKnown ? seed_h[i] : NULL, z);
             else *z = ad2_const(value[i]);
         }
         if (ltcar_evaluate_second_order(&p, state, input, &e, c->message, sizeof c->message) != LTCAR_OK)
@@ -1022,14 +1037,7 @@ Status instance_vector_directional_derivative(Instance *c, const char *fn, const
                  VARIABLE_INFO[vParameter_ref[bad_parameter_seed / K]].name, bad_parameter_seed % K);
         return instance_fail(c, fn, detail);
     }
-    /* only state derivatives (or states and inputs) asked: the model skips its outputs */
-    pv.derivatives_only = 1;
-    for (size_t k = 0; k < nUnknown; k++) {
-        const unsigned vr = vUnknown_ref[k];
-        int is_derivative = 0;
-        for (int i = 0; i < LTCAR_NX; i++) is_derivative |= (unsigned)DERIVATIVE_VRS[i] == vr;
-        if (!is_derivative && ltcar_is_computed(vr)) pv.derivatives_only = 0;
-    }
+    pv.derivatives_only = only_state_derivatives(vUnknown_ref, nUnknown);
     CarEvaluationV e;
     if (ltcar_evaluate_vector(&pv, z, z + LTCAR_NX, &e, c->message, sizeof c->message) != LTCAR_OK)
         return report_model_failure(c, fn);

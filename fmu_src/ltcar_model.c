@@ -1,5 +1,6 @@
 /* LT-CAR model: parameter checks, and the five compiled copies of the
- * equations in ltcar_model_body.h (see docs/model.md).
+ * equations in ltcar_model_body.h (see docs/model.md), with a sixth copy of
+ * its tire functions for the second-order copies.
  */
 #include <math.h>
 #include <stdio.h>
@@ -85,6 +86,40 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #undef EVALUATION
 #include "ltcar_model_parameters_undef.h"
 
+/* The tire functions alone over two-parameter second-order numbers (ad2.h, ad2t): a tire's coefficients
+ * mu_x(kappa, beta), mu_y(kappa, beta) with their gradients and Hessians in its own two slips */
+#define SCALAR ad2t
+#define S(op) ad2t_##op
+#define FN(name) name##_ad2t
+#define LTCAR_TIRES_ONLY
+#include "ltcar_model_double_parameters.h"
+#include "ltcar_model_body.h"
+#undef LTCAR_TIRES_ONLY
+#undef SCALAR
+#undef S
+#undef FN
+#include "ltcar_model_parameters_undef.h"
+
+/* A tire's coefficients over a second-order kind K (ad2 or ad2w): evaluated in the tire's own slips (ad2t),
+ * then lifted to the model's parameters by the chain rule for a function of two numbers (K_binary_to):
+ *     mu'' = mu_k kappa'' + mu_b beta'' + mu_kk kappa' kappa'^T + mu_kb (kappa' beta'^T + beta' kappa'^T)
+ *            + mu_bb beta' beta'^T
+ * The same values and, to round-off, the same derivatives as the generic copy; far fewer operations on
+ * wide numbers. */
+#define LTCAR_LIFTED_TIRE_COEFFICIENTS(K)                                                                       \
+    static void tire_force_coefficients_lifted_##K(const TireCoefficients *t, LtcarVariant variant,          \
+                                                   LtcarLossForm form, K kappa, K beta, K *mu_x, K *mu_y)     \
+    {                                                                                                          \
+        ad2t mx, my;                                                                                           \
+        tire_force_coefficients_ad2t(t, variant, form, ad2t_parameter(kappa.s[AD2_V], 0),                      \
+                                     ad2t_parameter(beta.s[AD2_V], 1), &mx, &my);                              \
+        K##_binary_to(mu_x, kappa.s, beta.s, mx.v, mx.g[0], mx.g[1], mx.h[0], mx.h[1], mx.h[2]);               \
+        K##_binary_to(mu_y, kappa.s, beta.s, my.v, my.g[0], my.g[1], my.h[0], my.h[1], my.h[2]);               \
+    }
+LTCAR_LIFTED_TIRE_COEFFICIENTS(ad2)
+LTCAR_LIFTED_TIRE_COEFFICIENTS(ad2w)
+#undef LTCAR_LIFTED_TIRE_COEFFICIENTS
+
 /* Exact second derivatives: scalar = (value, gradient, Hessian) in up to AD2_N parameters */
 #define SCALAR ad2
 #define S(op) ad2_##op
@@ -94,7 +129,16 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define EVALUATE ltcar_evaluate_second_order
 #include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation2
+/* the state derivatives alone when asked (p->derivatives_only): no outputs, and the extended mass matrix's
+ * system solved on the values with its derivatives from the same factors (ad2.h) */
+#define DERIVATIVES_ONLY (p->derivatives_only)
+#define LINEAR_SOLVE(n, A, rhs, z) \
+    (DERIVATIVES_ONLY ? ad2_solve_linear_system((n), (A), (rhs), (z)) : FN(solve_linear_system)((n), (A), (rhs), (z)))
+#define TIRE_COEFFICIENTS tire_force_coefficients_lifted_ad2
 #include "ltcar_model_body.h"
+#undef TIRE_COEFFICIENTS
+#undef LINEAR_SOLVE
+#undef DERIVATIVES_ONLY
 #undef SCALAR
 #undef S
 #undef FN
@@ -113,7 +157,16 @@ int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
 #define EVALUATE ltcar_evaluate_second_order_windowed
 #include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation2w
+/* the state derivatives alone when asked (p->derivatives_only): no outputs, and the extended mass matrix's
+ * system solved on the values with its derivatives from the same factors (ad2.h) */
+#define DERIVATIVES_ONLY (p->derivatives_only)
+#define LINEAR_SOLVE(n, A, rhs, z) \
+    (DERIVATIVES_ONLY ? ad2w_solve_linear_system((n), (A), (rhs), (z)) : FN(solve_linear_system)((n), (A), (rhs), (z)))
+#define TIRE_COEFFICIENTS tire_force_coefficients_lifted_ad2w
 #include "ltcar_model_body.h"
+#undef TIRE_COEFFICIENTS
+#undef LINEAR_SOLVE
+#undef DERIVATIVES_ONLY
 #undef SCALAR
 #undef S
 #undef FN
@@ -159,5 +212,5 @@ void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv)
     pv->det_tolerance = p->det_tolerance;
     pv->variant = p->variant;
     pv->loss_form = p->loss_form;
-    pv->derivatives_only = 0;
+    pv->derivatives_only = p->derivatives_only;
 }

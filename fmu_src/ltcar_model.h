@@ -38,16 +38,14 @@ enum { LTCAR_TIRE_COEFFICIENTS = 14 };
     double v_min;         /* smallest admissible contact-point longitudinal speed */         \
     double det_tolerance; /* smallest admissible (a+b+h(mu_fx-mu_rx))/(a+b) */               \
     LtcarVariant variant;                                                                    \
-    LtcarLossForm loss_form;
+    LtcarLossForm loss_form;                                                                 \
+    int derivatives_only; /* 1: the state derivatives alone, no outputs (the vector and second-order copies) */
 
 typedef struct { LTCAR_TIRE_FIELDS(double) } TireCoefficients;
 typedef struct { LTCAR_PARAMETER_FIELDS(double, TireCoefficients) } CarParameters;
 /* the same parameters as vector forward-mode numbers (adv.h): derivatives with respect to them */
 typedef struct { LTCAR_TIRE_FIELDS(adv) } TireCoefficientsV;
-typedef struct {
-    LTCAR_PARAMETER_FIELDS(adv, TireCoefficientsV)
-    int derivatives_only; /* 1: ltcar_evaluate_vector computes the state derivatives alone (no outputs) */
-} CarParametersV;
+typedef struct { LTCAR_PARAMETER_FIELDS(adv, TireCoefficientsV) } CarParametersV;
 
 enum { LTCAR_NX = 6, LTCAR_NU = 3 };
 /* state order: x, y, psi, v_x, v_y, psi_dot; input order: delta, kappa_front, kappa_rear */

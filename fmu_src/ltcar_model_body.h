@@ -13,7 +13,7 @@
  * at body coordinates (b, 0, -h), the front contact point at (a + b, 0, 0).
  */
 /* Appendix A, pure slip: d sin{c atan[B s - e (B s - atan(B s))]} */
-static SCALAR FN(magic_formula_pure)(PSCALAR d, PSCALAR c, PSCALAR B, PSCALAR e, SCALAR s)
+static inline SCALAR FN(magic_formula_pure)(PSCALAR d, PSCALAR c, PSCALAR B, PSCALAR e, SCALAR s)
 {
     SCALAR Bs = PS(B, s);
     SCALAR inner = S(sub)(Bs, PS(e, S(sub)(Bs, S(atan)(Bs))));
@@ -24,7 +24,7 @@ static SCALAR FN(magic_formula_pure)(PSCALAR d, PSCALAR c, PSCALAR B, PSCALAR e,
  * B = r1 / sqrt(1 + r2^2 o^2) (standard Magic Formula, docs/paper-errata.md E10)
  * or B = r1 / (1 + r2^2 o^2) (the printed form). s is the slip of the other
  * direction, o the slip of the force's own direction. */
-static SCALAR FN(combined_slip_loss)(PSCALAR c, PSCALAR r1, PSCALAR r2, SCALAR s, SCALAR o, LtcarLossForm form)
+static inline SCALAR FN(combined_slip_loss)(PSCALAR c, PSCALAR r1, PSCALAR r2, SCALAR s, SCALAR o, LtcarLossForm form)
 {
     SCALAR q = S(addc)(PS(P(mul)(r2, r2), S(sq)(o)), 1.0);
     SCALAR B = (form == LTCAR_LOSS_PRINTED) ? S(div)(PC(r1), q)
@@ -35,7 +35,7 @@ static SCALAR FN(combined_slip_loss)(PSCALAR c, PSCALAR r1, PSCALAR r2, SCALAR s
 /* Force coefficients mu_x, mu_y of one tire in its own frame, so that
  * f_x = -f_z mu_x, f_y = -f_z mu_y (Section II-A). The lateral force opposes
  * the lateral slip (docs/paper-errata.md E9): mu_y = -f_y0(beta) g_y(kappa, beta). */
-static void FN(tire_force_coefficients)(const TIRES *t, LtcarVariant variant,
+static inline void FN(tire_force_coefficients)(const TIRES *t, LtcarVariant variant,
                                     LtcarLossForm form, SCALAR kappa, SCALAR beta, SCALAR *mu_x, SCALAR *mu_y)
 {
     SCALAR fx0 = FN(magic_formula_pure)(t->d_x, t->c_x, t->b_x, t->e_x, kappa);
@@ -55,6 +55,12 @@ static void FN(tire_force_coefficients)(const TIRES *t, LtcarVariant variant,
     *mu_y = S(neg)(S(mul)(fy0, gy));
 }
 
+#ifndef LTCAR_TIRES_ONLY /* a copy of the tire functions alone (ltcar_model.c: preaccumulated second derivatives) */
+#ifndef TIRE_COEFFICIENTS
+#define TIRE_COEFFICIENTS FN(tire_force_coefficients)
+#define TIRE_COEFFICIENTS_GENERIC
+#endif
+
 /* The refusal of a computed variable x that is not finite: its value, or (with tangents) its tangent. */
 static LtcarResult FN(not_finite)(const char *name, SCALAR x, char *msg, size_t msglen)
 {
@@ -68,9 +74,10 @@ static LtcarResult FN(not_finite)(const char *name, SCALAR x, char *msg, size_t 
 }
 
 /* Solves A z = rhs (n <= 5) by Gaussian elimination with partial pivoting
- * on the values; the tangents follow exactly. Returns the determinant. */
-#ifndef LINEAR_SOLVE
-static SCALAR FN(solve_linear_system)(int n, SCALAR A[5][5], SCALAR rhs[5], SCALAR z[5])
+ * on the values; the tangents follow exactly. Returns the determinant. A copy
+ * may define LINEAR_SOLVE to solve its own way (values the same), and call
+ * this one where it must. */
+static inline SCALAR FN(solve_linear_system)(int n, SCALAR A[5][5], SCALAR rhs[5], SCALAR z[5])
 {
     SCALAR det = S(const)(1.0);
     for (int k = 0; k < n; k++) {
@@ -100,6 +107,7 @@ static SCALAR FN(solve_linear_system)(int n, SCALAR A[5][5], SCALAR rhs[5], SCAL
     }
     return det;
 }
+#ifndef LINEAR_SOLVE
 #define LINEAR_SOLVE FN(solve_linear_system)
 #define LINEAR_SOLVE_GENERIC
 #endif
@@ -132,8 +140,8 @@ LtcarResult EVALUATE(const PARAMS *p, const SCALAR state[LTCAR_NX],
     const SCALAR beta_front = S(atan_ratio)(v_fy_wheel, v_fx_wheel);
 
     SCALAR mu_fx, mu_fy, mu_rx, mu_ry;
-    FN(tire_force_coefficients)(&p->front, p->variant, p->loss_form, kappa_front, beta_front, &mu_fx, &mu_fy);
-    FN(tire_force_coefficients)(&p->rear, p->variant, p->loss_form, kappa_rear, beta_rear, &mu_rx, &mu_ry);
+    TIRE_COEFFICIENTS(&p->front, p->variant, p->loss_form, kappa_front, beta_front, &mu_fx, &mu_fy);
+    TIRE_COEFFICIENTS(&p->rear, p->variant, p->loss_form, kappa_rear, beta_rear, &mu_rx, &mu_ry);
     /* front coefficients rotated into the body frame by delta (the paper's tilde mu) */
     const SCALAR mu_fx_b = S(sub)(S(mul)(mu_fx, c_d), S(mul)(mu_fy, s_d));
     const SCALAR mu_fy_b = S(add)(S(mul)(mu_fx, s_d), S(mul)(mu_fy, c_d));
@@ -185,8 +193,9 @@ LtcarResult EVALUATE(const PARAMS *p, const SCALAR state[LTCAR_NX],
     out->der[4] = z[1];
     out->der[5] = z[2];
 #ifdef DERIVATIVES_ONLY
-    /* a copy that can be asked for the state derivatives alone (the vector copy, for sensitivities): the
-     * outputs are neither computed nor checked (their fields are left unset) */
+    /* a copy that can be asked for the state derivatives alone (the vector copy for sensitivities, the
+     * second-order copies for PRONTO): the outputs are neither computed nor checked (their fields are left
+     * unset) */
     if (DERIVATIVES_ONLY) {
         static const char *const der_names[LTCAR_NX] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)",
                                                         "der(psi_dot)"};
@@ -248,3 +257,8 @@ LtcarResult EVALUATE(const PARAMS *p, const SCALAR state[LTCAR_NX],
 #undef LINEAR_SOLVE
 #undef LINEAR_SOLVE_GENERIC
 #endif
+#ifdef TIRE_COEFFICIENTS_GENERIC
+#undef TIRE_COEFFICIENTS
+#undef TIRE_COEFFICIENTS_GENERIC
+#endif
+#endif /* LTCAR_TIRES_ONLY */

@@ -23,6 +23,7 @@ void ltcar_parameters(const double real[N_REAL_VARIABLES], const int integer[N_I
     p->det_tolerance = r[VR_det_tolerance];
     p->variant = (LtcarVariant)integer[VR_variant - FIRST_INTEGER_VR];
     p->loss_form = (LtcarLossForm)integer[VR_loss_function_form - FIRST_INTEGER_VR];
+    p->derivatives_only = 0;
 }
 
 /* Which field of an evaluation holds each computed variable */

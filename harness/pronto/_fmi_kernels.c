@@ -385,15 +385,15 @@ static void rk4_stage_tangents(int nx, int nu, const double *J, double h, double
     }
 }
 
-/* H = sum_s Y_s^T W_s Y_s, W_s = sum_i mu_s,i f_i''(stage s), from the stage derivatives (J, Hf) */
-static void rk4_weighted_hessian_from_stages(int nx, int nu, const double *J, const double *Hf, double h,
-                                             const double *lam, double *Hk)
+/* H = sum_s Y_s^T W_s Y_s, W_s = sum_i mu_s,i f_i''(stage s), from the stage derivatives (J, Hf) and the
+ * stage tangents Y (rk4_stage_tangents) */
+static void rk4_weighted_hessian_from_stages(int nx, int nu, const double *J, const double *Hf, const double *Y,
+                                             double h, const double *lam, double *Hk)
 {
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0}, weight[4] = {1.0, 2.0, 2.0, 1.0};
     const int nz = nx + nu, np = nz * (nz + 1) / 2;
-    double Y[4 * PK_DD2_MAXZ * PK_DD2_MAXZ], mu[4][PK_DD2_MAXZ], W[PK_DD2_MAXZ * PK_DD2_MAXZ];
+    double mu[4][PK_DD2_MAXZ], W[PK_DD2_MAXZ * PK_DD2_MAXZ], Wp[PK_DD2_NP];
     double WY[PK_DD2_MAXZ * PK_DD2_MAXZ];
-    rk4_stage_tangents(nx, nu, J, h, Y, NULL);
     /* stage adjoints */
     for (int i = 0; i < nx; i++) mu[3][i] = weight[3] * h / 6.0 * lam[i];
     for (int s = 2; s >= 0; s--)
@@ -405,22 +405,32 @@ static void rk4_weighted_hessian_from_stages(int nx, int nu, const double *J, co
     memset(Hk, 0, sizeof(double) * nz * nz);
     for (int s = 0; s < 4; s++) {
         const double *Ys = Y + s * nz * nz, *Hs = Hf + s * nx * np;
+        for (int q = 0; q < np; q++) Wp[q] = mu[s][0] * Hs[q];
+        for (int i = 1; i < nx; i++)
+            for (int q = 0; q < np; q++) Wp[q] += mu[s][i] * Hs[i * np + q];
         for (int a = 0, q = 0; a < nz; a++)
-            for (int b = a; b < nz; b++, q++) {
-                double v = 0.0;
-                for (int i = 0; i < nx; i++) v += mu[s][i] * Hs[i * np + q];
-                W[a * nz + b] = W[b * nz + a] = v;
-            }
-        for (int a = 0; a < nz; a++) /* WY = W Y_s */
+            for (int b = a; b < nz; b++, q++) W[a * nz + b] = W[b * nz + a] = Wp[q];
+        int act[PK_DD2_MAXZ], m = 0; /* the variables f'' involves here (the positions, e.g., enter nothing) */
+        for (int a = 0; a < nz; a++) {
+            int nonzero = 0;
+            for (int b = 0; b < nz; b++) nonzero |= W[a * nz + b] != 0.0;
+            if (nonzero) act[m++] = a;
+        }
+        if (s == 0) { /* Y_0 = I */
+            for (int a = 0; a < nz; a++)
+                for (int b = a; b < nz; b++) Hk[a * nz + b] += W[a * nz + b];
+            continue;
+        }
+        for (int i = 0; i < m; i++) /* WY = W Y_s on the rows and columns of W that are not zero */
             for (int b = 0; b < nz; b++) {
                 double v = 0.0;
-                for (int q = 0; q < nz; q++) v += W[a * nz + q] * Ys[q * nz + b];
-                WY[a * nz + b] = v;
+                for (int j = 0; j < m; j++) v += W[act[i] * nz + act[j]] * Ys[act[j] * nz + b];
+                WY[i * nz + b] = v;
             }
         for (int a = 0; a < nz; a++)
             for (int b = a; b < nz; b++) {
                 double v = 0.0;
-                for (int q = 0; q < nz; q++) v += Ys[q * nz + a] * WY[q * nz + b];
+                for (int i = 0; i < m; i++) v += Ys[act[i] * nz + a] * WY[i * nz + b];
                 Hk[a * nz + b] += v;
             }
     }
@@ -432,18 +442,20 @@ static int rk4_weighted_hessian_exact(const pk_ctx *c, const double *x, const do
                                       const double *lam, double *Hk)
 {
     double kv[4 * PK_DD2_MAXZ], J[4 * PK_DD2_MAXZ * PK_DD2_MAXZ], Hf[4 * PK_DD2_MAXZ * PK_DD2_NP];
+    double Y[4 * PK_DD2_MAXZ * PK_DD2_MAXZ];
     if (rk4_stage_derivatives(c, x, u, h, kv, J, Hf)) return -1;
-    rk4_weighted_hessian_from_stages(c->nx, c->nu, J, Hf, h, lam, Hk);
+    rk4_stage_tangents(c->nx, c->nu, J, h, Y, NULL);
+    rk4_weighted_hessian_from_stages(c->nx, c->nu, J, Hf, Y, h, lam, Hk);
     return 0; /* f, f', f'' are finite (the entry point refuses otherwise); lam is the caller's */
 }
 
 /* Doubles per grid point that pk_linearize_stages keeps for pk_weighted_hessians_stages (the stage
- * Jacobians and packed stage Hessians), 0 if the FMU gives no second derivatives for this nz. */
+ * Jacobians, packed stage Hessians and stage tangents), 0 if the FMU gives no second derivatives for this nz. */
 int pk_stage_size(const pk_ctx *c)
 {
     int nx = c->nx, nz = nx + c->nu;
     if (!c->get_dd2 || nz > PK_DD2_MAXZ) return 0;
-    return 4 * nx * (nz + nz * (nz + 1) / 2);
+    return 4 * nx * (nz + nz * (nz + 1) / 2) + 4 * nz * nz;
 }
 
 /* pk_linearize from the FMU's second-order entry point: Xn[k], Fz[k] and, in S (n x pk_stage_size
@@ -453,11 +465,12 @@ int pk_linearize_stages(const pk_ctx *c, int n, const double *h, const double *X
                         double *Fz, double *S)
 {
     const int nx = c->nx, nu = c->nu, nz = nx + nu, m = pk_stage_size(c);
-    double kv[4 * PK_DD2_MAXZ], Y[4 * PK_DD2_MAXZ * PK_DD2_MAXZ];
+    double kv[4 * PK_DD2_MAXZ];
     if (m == 0) return -1;
     for (int k = 0; k < n; k++) {
         const double *x = X + k * nx;
-        double *J = S + (size_t)k * m, *Hf = J + 4 * nx * nz, *xn = Xn + k * nx;
+        double *J = S + (size_t)k * m, *Hf = J + 4 * nx * nz, *Y = Hf + 4 * nx * (nz * (nz + 1) / 2);
+        double *xn = Xn + k * nx;
         if (rk4_stage_derivatives(c, x, U + k * nu, h[k], kv, J, Hf)) return 1 + k;
         for (int i = 0; i < nx; i++)
             xn[i] = x[i] + h[k] / 6.0 * (kv[i] + 2.0 * kv[nx + i] + 2.0 * kv[2 * nx + i] + kv[3 * nx + i]);
@@ -474,9 +487,8 @@ void pk_weighted_hessians_stages(const pk_ctx *c, int n, const double *h, const 
 {
     const int nx = c->nx, nz = nx + c->nu, m = pk_stage_size(c);
     for (int k = 0; k < n; k++) {
-        const double *J = S + (size_t)k * m;
-        rk4_weighted_hessian_from_stages(nx, c->nu, J, J + 4 * nx * nz, h[k], Lam + k * nx,
-                                         H + (size_t)k * nz * nz);
+        const double *J = S + (size_t)k * m, *Hf = J + 4 * nx * nz, *Y = Hf + 4 * nx * (nz * (nz + 1) / 2);
+        rk4_weighted_hessian_from_stages(nx, c->nu, J, Hf, Y, h[k], Lam + k * nx, H + (size_t)k * nz * nz);
     }
 }
 

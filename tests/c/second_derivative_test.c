@@ -33,7 +33,7 @@ typedef struct {
     Fmu fmu;
     ModelDescription md;
     second_fn *second;
-    fmi2ValueReference known[NZ], der[NX];
+    fmi2ValueReference known[NZ], der[NX], load_front, det;
 } T;
 
 static fmi2Component me_instance(T *t, LogCapture *lc, int variant, int loss, int initialize)
@@ -68,6 +68,7 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
     Rng r = {0x5eed0000u + 10u * (unsigned)variant + (unsigned)loss};
     static const double steps[3] = {1e-2, 1e-3, 1e-4};
     double worst_val = 0, worst_first = 0, worst_comp = 0, worst_ratio = 0, worst_final = 0, worst_unit = 0;
+    double worst_paths = 0;
     int failures = 0;
     for (int q = 0; q < n_points; q++) {
         double z[NZ], s[NZ * K], S2[NZ * P], f[NX], df[NX * K], d2f[NX * P];
@@ -169,12 +170,31 @@ static void test_accuracy(T *t, int variant, int loss, int n_points)
                 }
         worst_unit = fmax(worst_unit, e_unit);
         if (e_unit > 1e-12) { failures++; note("point %d: unit-seed Hessian contracted differs by %.2e", q, e_unit); }
+        /* the state derivatives alone are solved from the values' factors (ad2.h); with an output among the
+         * unknowns the whole model runs in second-order arithmetic: the same state derivatives */
+        fmi2ValueReference with_outputs[NX + 2];
+        for (int i = 0; i < NX; i++) with_outputs[i] = t->der[i];
+        with_outputs[NX] = t->load_front;
+        with_outputs[NX + 1] = t->det;
+        double fo[NX + 2], dfo[(NX + 2) * NZ], Ho[(NX + 2) * NZ * (NZ + 1) / 2], e_paths = 0, hscale = 1e-300;
+        if (t->second(c, t->known, NZ, z, NZ, I9, NULL, with_outputs, NX + 2, fo, dfo, Ho) != fmi2OK) {
+            failures++;
+            note("point %d with outputs refused: %s", q, lc.text);
+            continue;
+        }
+        for (int k = 0; k < NX * NZ * (NZ + 1) / 2; k++) hscale = fmax(hscale, fabs(HI[k]));
+        for (int k = 0; k < NX; k++) e_paths = fmax(e_paths, fabs(fo[k] - fI[k]) / fmax(1.0, fabs(fI[k])));
+        for (int k = 0; k < NX * NZ; k++) e_paths = fmax(e_paths, fabs(dfo[k] - dfI[k]) / fmax(1.0, fabs(dfI[k])));
+        for (int k = 0; k < NX * NZ * (NZ + 1) / 2; k++) e_paths = fmax(e_paths, fabs(Ho[k] - HI[k]) / hscale);
+        worst_paths = fmax(worst_paths, e_paths);
+        if (e_paths > 1e-12) { failures++; note("point %d: state derivatives with outputs differ by %.2e", q, e_paths); }
     }
     check(failures == 0, "variant %d, loss form %d, %d random points x %d seed directions: value = GetDerivatives "
           "(%.1e), first = GetDirectionalDerivative (%.1e), second vs central differences of exact first: error "
           "ratio h=1e-3/h=1e-2 <= %.4f (O(h^2): 0.01), best error %.1e; second-order seeds compose (%.1e); unit "
-          "seeds and nine dense seeds give the same Hessian (%.1e)", variant, loss, n_points, K, worst_val, worst_first, worst_ratio,
-          worst_final, worst_comp, worst_unit);
+          "seeds and nine dense seeds give the same Hessian (%.1e); with outputs asked, the same state "
+          "derivatives (%.1e)", variant, loss, n_points, K, worst_val, worst_first, worst_ratio,
+          worst_final, worst_comp, worst_unit, worst_paths);
     t->fmu.FreeInstance(c);
 }
 
@@ -272,6 +292,8 @@ int main(int argc, char **argv)
     if (!check(sym != NULL, "the FMU exports ltcar_fmi2GetSecondDirectionalDerivative")) return check_summary();
     memcpy(&t->second, &sym, sizeof sym);
     model_vrs(&t->md, t->known, t->der);
+    t->load_front = md_vr(&t->md, "load_front");
+    t->det = md_vr(&t->md, "det_extended_mass_matrix");
     printf("C test of the second directional derivatives: %s\n", argv[1]);
     for (int variant = 1; variant <= 3; variant++)
         for (int loss = 1; loss <= 2; loss++) test_accuracy(t, variant, loss, 8);
