@@ -209,12 +209,15 @@ class Profile:
         self.model = model
         self.seconds = dict.fromkeys(self.PARTS, 0.0)
         self.calls = dict.fromkeys(self.PARTS, 0)
+        self.fused = 0  # linearizations that went through the second-order entry point
         self._undo: list = []
 
     def _wrap(self, owner, name: str, part: str, instance: bool = False) -> None:
         fn = getattr(owner, name)
 
         def timed(*a, **kw):
+            if part == "linearize" and self.model._stage_size and self.model._second_order_used:
+                self.fused += 1  # through the second-order entry point (FmiModel.linearize's condition)
             t0 = time.perf_counter()
             try:
                 return fn(*a, **kw)
@@ -254,7 +257,10 @@ def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profil
     """The time PRONTO's run spent on second derivatives. Where FmiModel linearizes through the FMU's
     second-order entry point (keeping f'' for weighted_hessians), a linearization includes them: its extra
     time over the first-order kernel's, measured here at the final trajectory (best of reps), is counted
-    for every linearization of the run, plus the time inside weighted_hessians."""
+    for every linearization of the run that went through that entry point, plus the time inside
+    weighted_hessians. The first-order kernel takes the FMU's vector entry point where it has one (all
+    columns of a stage in one or two calls: the cheapest first derivatives the FMU offers), so the extra
+    is what the second derivatives add, not what a slower first-order path would cost."""
     n = len(h)
     t_wh = prof.seconds["weighted_hessians"]
     if not model._stage_size:
@@ -275,8 +281,8 @@ def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profil
     finally:
         model._stage_size = size
     extra = max(0.0, t_fused - t_plain)
-    return t_wh + prof.calls["linearize"] * extra, (
-        f"weighted_hessians {t_wh:.3f} s in {prof.calls['weighted_hessians']} calls + {prof.calls['linearize']} "
+    return t_wh + prof.fused * extra, (
+        f"weighted_hessians {t_wh:.3f} s in {prof.calls['weighted_hessians']} calls + {prof.fused} second-order "
         f"linearizations x {1e3 * extra:.1f} ms, the second-order linearization's {1e3 * t_fused:.1f} ms less the "
         f"first-order kernel's {1e3 * t_plain:.1f} ms")
 

@@ -9,7 +9,10 @@
  *                 fmi2GetDerivatives + 8 fmi2GetDirectionalDerivative (one per state or input, 6 unknowns)
  *                 -- the baseline;
  *   second_order  one ltcar_fmi2GetSecondDirectionalDerivative with 8 unit seeds at the point, the 6
- *                 state derivatives as unknowns: f, f' and f'' at once.
+ *                 state derivatives as unknowns: f, f' and f'' at once;
+ *   vector_first  f and f' by the FMU's vector entry point (ltcar_fmi2GetVectorDirectionalDerivative, two
+ *                 calls of 4 unit seeds each): the cheapest first-order evaluation this FMU offers, so that
+ *                 second_order - vector_first bounds what the second derivatives add to a linearization.
  * Every figure is the best (smallest) of the repetitions, in ns per point, CPU time of this thread. The
  * last line is JSON with the ratio second_order / first_order.
  */
@@ -28,6 +31,9 @@
 #define N_POINTS 64
 #define NZ 8
 
+typedef fmi2Status vector_fn(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[], size_t,
+                             const fmi2Real[], const fmi2ValueReference[], size_t, const fmi2Real[],
+                             const fmi2ValueReference[], size_t, fmi2Real[], fmi2Real[]);
 typedef fmi2Status second_fn(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[], size_t,
                              const fmi2Real[], const fmi2Real[], const fmi2ValueReference[], size_t, fmi2Real[],
                              fmi2Real[], fmi2Real[]);
@@ -86,6 +92,7 @@ int main(int argc, char **argv)
     LOAD(lib, fmi2SetRealTYPE *, fmi2SetReal)
     LOAD(lib, fmi2SetIntegerTYPE *, fmi2SetInteger)
     LOAD(lib, second_fn *, ltcar_fmi2GetSecondDirectionalDerivative)
+    LOAD(lib, vector_fn *, ltcar_fmi2GetVectorDirectionalDerivative)
 
     static double z[N_POINTS][NZ];
     make_points(z);
@@ -110,7 +117,12 @@ int main(int argc, char **argv)
     for (int a = 0; a < NZ; a++) seed[a * NZ + a] = 1.0;
 
     const long n = 20000;
-    double best_first = INFINITY, best_second = INFINITY, checksum = 0.0, max_diff = 0.0;
+    double best_first = INFINITY, best_second = INFINITY, best_vector = INFINITY, checksum = 0.0, max_diff = 0.0;
+    double seed4[NZ * 4]; /* seeds of directions 4 h .. 4 h + 3 for half h, known-major */
+    double seed4b[NZ * 4];
+    memset(seed4, 0, sizeof seed4);
+    memset(seed4b, 0, sizeof seed4b);
+    for (int a = 0; a < 4; a++) { seed4[a * 4 + a] = 1.0; seed4b[(a + 4) * 4 + a] = 1.0; }
     for (int r = 0; r < reps; r++) {
         double f[LTCAR_NX], df[NZ][LTCAR_NX];
         double t0 = now();
@@ -140,6 +152,19 @@ int main(int argc, char **argv)
         }
         dt = (now() - t0) / (double)n;
         if (dt < best_second) best_second = dt;
+        double vv[LTCAR_NX], dvv[LTCAR_NX * 4];
+        t0 = now();
+        for (long i = 0; i < n; i++) {
+            const double *p = z[i % N_POINTS];
+            if (ltcar_fmi2GetVectorDirectionalDerivative(me, known, NZ, p, 4, seed4, NULL, 0, NULL, DERIVATIVE_VRS,
+                                                         LTCAR_NX, vv, dvv) != fmi2OK ||
+                ltcar_fmi2GetVectorDirectionalDerivative(me, known, NZ, p, 4, seed4b, NULL, 0, NULL, DERIVATIVE_VRS,
+                                                         LTCAR_NX, vv, dvv) != fmi2OK)
+                return 1;
+            checksum += vv[4] + dvv[7];
+        }
+        dt = (now() - t0) / (double)n;
+        if (dt < best_vector) best_vector = dt;
         /* the two agree on f and f' at the last point */
         for (int k = 0; k < LTCAR_NX; k++) {
             max_diff = fmax(max_diff, fabs(v[k] - f[k]));
@@ -151,10 +176,13 @@ int main(int argc, char **argv)
     printf("first_order   %9.1f ns per point (set point, f, 8 fmi2GetDirectionalDerivative)\n", 1e9 * best_first);
     printf("second_order  %9.1f ns per point (one ltcar_fmi2GetSecondDirectionalDerivative: f, f', f'')\n",
            1e9 * best_second);
-    printf("ratio second_order / first_order %.3f; largest difference of f, f' between them %.3g; checksum %.17g\n",
-           best_second / best_first, max_diff, checksum);
-    printf("{\"first_order_ns\": %.3f, \"second_order_ns\": %.3f, \"ratio\": %.4f, \"variant\": %d, \"repetitions\": %d}\n",
-           1e9 * best_first, 1e9 * best_second, best_second / best_first, variant, reps);
+    printf("vector_first  %9.1f ns per point (two ltcar_fmi2GetVectorDirectionalDerivative: f, f')\n",
+           1e9 * best_vector);
+    printf("ratio second_order / first_order %.3f, second_order / vector_first %.3f; largest difference of f, f' between them %.3g; checksum %.17g\n",
+           best_second / best_first, best_second / best_vector, max_diff, checksum);
+    printf("{\"first_order_ns\": %.3f, \"second_order_ns\": %.3f, \"vector_first_ns\": %.3f, \"ratio\": %.4f, "
+           "\"ratio_vector\": %.4f, \"variant\": %d, \"repetitions\": %d}\n", 1e9 * best_first, 1e9 * best_second,
+           1e9 * best_vector, best_second / best_first, best_second / best_vector, variant, reps);
     dlclose(lib);
     return max_diff > 1e-9 ? 1 : 0;
 }

@@ -39,12 +39,19 @@ static inline double AD2_F(hess)(const AD2_T *a, int i, int j)
 static inline void AD2_F(derivatives)(const AD2_T *a, int n, double *g, double *h)
 {
     const int lo = (int)a->s[AD2_LO], hi = (int)a->s[AD2_HI];
-    const double fill = lo < 0 ? NAN : 0.0;
-    for (int i = 0; i < n; i++) g[i] = fill;
-    for (int q = 0; q < n * (n + 1) / 2; q++) h[q] = fill;
-    for (int i = lo < 0 ? 0 : lo; i < hi && i < n; i++) {
+    if (lo < 0) {
+        for (int i = 0; i < n; i++) g[i] = NAN;
+        for (int q = 0; q < n * (n + 1) / 2; q++) h[q] = NAN;
+        return;
+    }
+    memset(g, 0, sizeof(double) * (size_t)n);
+    memset(h, 0, sizeof(double) * (size_t)(n * (n + 1) / 2));
+    const int top = hi < n ? hi : n;
+    for (int i = lo; i < top; i++) {
         g[i] = a->s[AD2_G + i - lo];
-        for (int j = i; j < hi && j < n; j++) h[AD2_PAIR(n, i, j)] = a->s[AD2_ROW(AD2_W, i - lo) + j - lo];
+        double *hr = h + AD2_PAIR(n, i, i) - i;                    /* hr[j] = (i, j) */
+        const double *ar = a->s + AD2_ROW(AD2_W, i - lo) - lo;     /* ar[j] = (i, j) */
+        for (int j = i; j < top; j++) hr[j] = ar[j];
     }
 }
 
@@ -357,16 +364,19 @@ static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5
         return D;
     }
     const int w = hi - lo, np = w * (w + 1) / 2;
-    /* right-hand sides: r[i][g] first derivatives (g < w), r[i][w + pair] second ones, by rows of A */
-    double r[5][AD2_W + AD2_WH];
+    int pair[AD2_W][AD2_W]; /* (p, q) -> its place in the packed triangle, either order */
+    for (int p = 0, q0 = 0; p < w; p++)
+        for (int q = p; q < w; q++, q0++) pair[p][q] = pair[q][p] = q0;
+    /* right-hand sides by rows of A: r1[i][g] first derivatives (g < w), r2[i][pair] second ones */
+    double r1[5][AD2_W], r2[5][AD2_WH];
     for (int i = 0; i < n; i++) {
-        double *ri = r[i], *rh = ri + w;
-        memset(ri, 0, sizeof(double) * (size_t)(w + np));
+        for (int g = 0; g < w; g++) r1[i][g] = 0.0;
+        for (int q = 0; q < np; q++) r2[i][q] = 0.0;
         const double *e = rhs[i].s;
         const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
         for (int p = 0; p < m; p++) {
-            ri[o + p] = e[AD2_G + p];
-            for (int q = p; q < m; q++) rh[AD2_PAIR(w, o + p, o + q)] = e[AD2_ROW(AD2_W, p) + q];
+            r1[i][o + p] = e[AD2_G + p];
+            for (int q = p; q < m; q++) r2[i][pair[o + p][o + q]] = e[AD2_ROW(AD2_W, p) + q];
         }
     }
     /* - A_a z */
@@ -374,51 +384,43 @@ static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5
         for (int j = 0; j < n; j++) {
             const double *e = A[i][j].s;
             const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
-            for (int p = 0; p < m; p++) r[i][o + p] -= e[AD2_G + p] * zv[j];
+            for (int p = 0; p < m; p++) r1[i][o + p] -= e[AD2_G + p] * zv[j];
         }
-    /* the first derivatives: z_a = U^-1 L^-1 P r_a */
+    /* the first derivatives z_a = U^-1 L^-1 P r_a, all a at once (the direction innermost) */
     double zg[5][AD2_W];
-    for (int g = 0; g < w; g++) {
-        double t[5];
-        for (int i = 0; i < n; i++) {
-            double v = r[perm[i]][g];
-            for (int k = 0; k < i; k++) v -= f[i][k] * t[k];
-            t[i] = v;
-        }
-        for (int i = n - 1; i >= 0; i--) {
-            double v = t[i];
-            for (int j = i + 1; j < n; j++) v -= a[i][j] * zg[j][g];
-            zg[i][g] = v * rdiag[i];
-        }
+    for (int i = 0; i < n; i++) {
+        for (int g = 0; g < w; g++) zg[i][g] = r1[perm[i]][g];
+        for (int k = 0; k < i; k++)
+            for (int g = 0; g < w; g++) zg[i][g] -= f[i][k] * zg[k][g];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        for (int j = i + 1; j < n; j++)
+            for (int g = 0; g < w; g++) zg[i][g] -= a[i][j] * zg[j][g];
+        for (int g = 0; g < w; g++) zg[i][g] *= rdiag[i];
     }
     /* - A_ab z - A_a z_b - A_b z_a */
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) {
             const double *e = A[i][j].s;
             const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
-            double *rh = r[i] + w;
             for (int p = 0; p < m; p++) {
+                const int pa = o + p;
                 const double ga = e[AD2_G + p];
-                for (int q = 0; q < w; q++) { /* A_a z_b over the pairs (o + p, q) */
-                    const int pa = o + p;
-                    rh[pa <= q ? AD2_PAIR(w, pa, q) : AD2_PAIR(w, q, pa)] -= ga * zg[j][q] * (pa == q ? 2.0 : 1.0);
-                }
-                for (int q = p; q < m; q++) rh[AD2_PAIR(w, o + p, o + q)] -= e[AD2_ROW(AD2_W, p) + q] * zv[j];
+                for (int q = 0; q < w; q++) /* A_a z_b over the pairs (pa, q): twice on the diagonal */
+                    r2[i][pair[pa][q]] -= ga * zg[j][q] * (pa == q ? 2.0 : 1.0);
+                for (int q = p; q < m; q++) r2[i][pair[pa][o + q]] -= e[AD2_ROW(AD2_W, p) + q] * zv[j];
             }
         }
     double zh[5][AD2_WH];
-    for (int pq = 0; pq < np; pq++) {
-        double t[5];
-        for (int i = 0; i < n; i++) {
-            double v = r[perm[i]][w + pq];
-            for (int k = 0; k < i; k++) v -= f[i][k] * t[k];
-            t[i] = v;
-        }
-        for (int i = n - 1; i >= 0; i--) {
-            double v = t[i];
-            for (int j = i + 1; j < n; j++) v -= a[i][j] * zh[j][pq];
-            zh[i][pq] = v * rdiag[i];
-        }
+    for (int i = 0; i < n; i++) {
+        for (int q = 0; q < np; q++) zh[i][q] = r2[perm[i]][q];
+        for (int k = 0; k < i; k++)
+            for (int q = 0; q < np; q++) zh[i][q] -= f[i][k] * zh[k][q];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        for (int j = i + 1; j < n; j++)
+            for (int q = 0; q < np; q++) zh[i][q] -= a[i][j] * zh[j][q];
+        for (int q = 0; q < np; q++) zh[i][q] *= rdiag[i];
     }
     for (int i = 0; i < n; i++) {
         z[i].s[AD2_V] = zv[i];
@@ -426,7 +428,7 @@ static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5
         z[i].s[AD2_HI] = hi;
         for (int p = 0; p < w; p++) {
             z[i].s[AD2_G + p] = zg[i][p];
-            for (int q = p; q < w; q++) z[i].s[AD2_ROW(AD2_W, p) + q] = zh[i][AD2_PAIR(w, p, q)];
+            for (int q = p; q < w; q++) z[i].s[AD2_ROW(AD2_W, p) + q] = zh[i][pair[p][q]];
         }
     }
     return D;

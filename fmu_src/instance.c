@@ -764,6 +764,21 @@ static int known_slot(Instance *c, const char *fn, const unsigned vKnown_ref[], 
  * names of the exported FMI 2.0 function (fmi2Functions.c), which its messages use.
  * =================================================================================================== */
 
+/* The index of the first value of x[0..n) that is not finite, or n (all finite: x * 0 is 0 for a finite x and
+ * NaN otherwise, so one sum checks them all). */
+static size_t first_not_finite(const double *x, size_t n)
+{
+    double t[4] = {0.0, 0.0, 0.0, 0.0}; /* four independent sums, not one long chain */
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4)
+        for (int j = 0; j < 4; j++) t[j] += x[i + j] * 0.0;
+    for (; i < n; i++) t[0] += x[i] * 0.0;
+    if (t[0] + t[1] + t[2] + t[3] == 0.0) return n;
+    for (i = 0; i < n; i++)
+        if (!isfinite(x[i])) return i;
+    return n;
+}
+
 /* 1 if the unknowns are state derivatives (or states and inputs) alone: the model can skip its outputs */
 static int only_state_derivatives(const unsigned vUnknown_ref[], size_t nUnknown)
 {
@@ -898,7 +913,10 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
             if (K > 0) ad2w_derivatives(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
         }
     }
-    for (size_t k = 0; k < nUnknown; k++) {
+    const int all_finite = first_not_finite(vUnknown, nUnknown) == nUnknown
+                           && (K == 0 || (first_not_finite(dvUnknown, nUnknown * K) == nUnknown * K
+                                          && first_not_finite(d2vUnknown, nUnknown * P) == nUnknown * P));
+    for (size_t k = 0; k < nUnknown && !all_finite; k++) {
         int finite = isfinite(vUnknown[k]);
         for (size_t q = 0; q < K && finite; q++) finite = isfinite(dvUnknown[k * K + q]);
         for (size_t q = 0; q < P && finite; q++) finite = isfinite(d2vUnknown[k * P + q]);
@@ -923,20 +941,6 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
  * ltcar_evaluate_vector.
  * =================================================================================================== */
 
-/* The index of the first value of x[0..n) that is not finite, or n (all finite: x * 0 is 0 for a finite x and
- * NaN otherwise, so one sum checks them all). */
-static size_t first_not_finite(const double *x, size_t n)
-{
-    double t[4] = {0.0, 0.0, 0.0, 0.0}; /* four independent sums, not one long chain */
-    size_t i = 0;
-    for (; i + 4 <= n; i += 4)
-        for (int j = 0; j < 4; j++) t[j] += x[i + j] * 0.0;
-    for (; i < n; i++) t[0] += x[i] * 0.0;
-    if (t[0] + t[1] + t[2] + t[3] == 0.0) return n;
-    for (i = 0; i < n; i++)
-        if (!isfinite(x[i])) return i;
-    return n;
-}
 
 /* First derivatives along K seed directions at once, at an explicit point, where a direction may move
  * parameters as well as states and inputs:

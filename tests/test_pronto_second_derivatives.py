@@ -122,3 +122,32 @@ def test_linearize_through_the_stages_equals_the_first_order_kernel_and_feeds_th
     finally:
         fused.close()
         plain.close()
+
+
+@needs_fmu
+@pytest.mark.parametrize("variant", [1, 2, 3])
+@pytest.mark.parametrize("inputs", [None, ("delta", "kappa_rear")])
+def test_first_order_kernel_through_the_vector_entry_equals_directional_derivatives(variant, inputs):
+    """The first-order linearization through the FMU's vector entry point (all columns of a stage in one or
+    two calls) gives the F and Fz of fmi2GetDirectionalDerivative column by column (any ME FMU's path),
+    with a held input (kappa_front when only delta and kappa_rear are controlled) held in both."""
+    from harness.pronto.fmi_model import FmiModel
+    params = {**resolve_car("sports").parameters, "variant": variant}
+    held = {"kappa_front": 0.02} if inputs else None
+    model = FmiModel(parameters=params, inputs=inputs, held_inputs=held, reuse_stage_derivatives=False)
+    try:
+        assert model._ctx.get_vector_dir_der
+        h, X, U, _ = _grid(np.random.default_rng(11), 16)
+        U = U[:, : model.nu]
+        Xa, Fa = model.linearize(h, X, U)
+        saved = model._ctx.get_vector_dir_der
+        model._ctx.get_vector_dir_der = None
+        try:
+            Xb, Fb = model.linearize(h, X, U)
+        finally:
+            model._ctx.get_vector_dir_der = saved
+        assert np.abs(Fb).max() > 1.0
+        assert np.allclose(Xa, Xb, rtol=1e-14, atol=1e-13)
+        assert np.abs(Fa - Fb).max() < 1e-13 * np.abs(Fb).max()
+    finally:
+        model.close()

@@ -56,7 +56,7 @@ typedef struct {
     get_vector_dir_der_fn get_vdd; /* NULL unless the FMU exports ltcar_fmi2GetVectorDirectionalDerivative */
 } pk_ctx;
 
-#define PK_VDD_MAXK 8 /* seed directions the vector entry point takes at most */
+#define PK_VDD_MAXK 6 /* seed directions the vector entry point takes at most (docs/model.md: 0..6) */
 
 #define PK_DD2_MAXZ 9 /* seed directions the second-derivative entry point takes at most */
 
@@ -112,23 +112,62 @@ static int rk4_step(const pk_ctx *c, const double *x, const double *u, double h,
     return finite_all(xn, nx) ? 0 : -1;
 }
 
+/* The stage derivatives k_s and their tangents dk (stage, column, row) of one RK4 step through the FMU's
+ * vector entry point (c->get_vdd): at each stage point f and f_z . seed for up to PK_VDD_MAXK columns per
+ * call, seed column j = (e_j^x + frac_s h dk_{s-1,j}, e_j^u). */
+static int rk4_stage_tangents_vector(const pk_ctx *c, const double *x, const double *u, double h, double *ks,
+                                     double *dk)
+{
+    const int nx = c->nx, nu = c->nu, nz = nx + nu;
+    static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
+    double z[PK_MAXZ], seed[PK_MAXZ * PK_VDD_MAXK], out[PK_MAX * PK_VDD_MAXK];
+    for (int j = 0; j < nu; j++) z[nx + j] = u[j];
+    for (int s = 0; s < 4; s++) {
+        for (int i = 0; i < nx; i++) z[i] = x[i] + (s ? frac[s] * h * ks[(s - 1) * nx + i] : 0.0);
+        for (int j0 = 0; j0 < nz; j0 += PK_VDD_MAXK) {
+            const int K = nz - j0 < PK_VDD_MAXK ? nz - j0 : PK_VDD_MAXK;
+            for (int i = 0; i < nz; i++)
+                for (int a = 0; a < K; a++) {
+                    const int j = j0 + a;
+                    seed[i * K + a] = (i == j ? 1.0 : 0.0)
+                                      + (s && i < nx ? frac[s] * h * dk[((s - 1) * nz + j) * nx + i] : 0.0);
+                }
+            if (c->get_vdd(c->component, c->vr_known, (size_t)nz, z, (size_t)K, seed, NULL, 0, NULL, c->vr_der,
+                           (size_t)nx, ks + s * nx, out) > 1)
+                return -1;
+            for (int i = 0; i < nx; i++)
+                for (int a = 0; a < K; a++) dk[(s * nz + j0 + a) * nx + i] = out[i * K + a];
+        }
+        if (!finite_all(ks + s * nx, nx) || !finite_all(dk + s * nz * nx, nz * nx)) return -1;
+    }
+    return 0;
+}
+
 /* RK4 step and its Jacobian Fz (nx x nz, row major) by forward-mode chain
  * rule through the stages: for column j, the tangent of stage s is
- * f_z(stage point s) . (e_j^x + frac_s h dk_{s-1,j}, e_j^u). */
+ * f_z(stage point s) . (e_j^x + frac_s h dk_{s-1,j}, e_j^u). Through the FMU's vector entry point where it
+ * has one (all columns of a stage in one or two calls), else fmi2GetDirectionalDerivative column by column. */
 static int rk4_step_jac(const pk_ctx *c, const double *x, const double *u, double h, double *xn, double *Fz)
 {
     int nx = c->nx, nu = c->nu, nz = nx + nu;
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
     double xs[4 * PK_MAX], ks[4 * PK_MAX], seed[PK_MAXZ];
     double dk[4 * PK_MAXZ * PK_MAX]; /* (stage, column, row) */
-    if (rk4_step(c, x, u, h, xn, xs, ks)) return -1;
-    for (int s = 0; s < 4; s++) {
-        if (set_point(c, xs + s * nx, u)) return -1;
-        for (int j = 0; j < nz; j++) {
-            const double *prev = s ? dk + ((s - 1) * nz + j) * nx : NULL;
-            for (int i = 0; i < nx; i++) seed[i] = (i == j ? 1.0 : 0.0) + (prev ? frac[s] * h * prev[i] : 0.0);
-            for (int i = 0; i < nu; i++) seed[nx + i] = (nx + i == j) ? 1.0 : 0.0;
-            if (eval_df(c, seed, dk + (s * nz + j) * nx)) return -1;
+    if (c->get_vdd) {
+        if (rk4_stage_tangents_vector(c, x, u, h, ks, dk)) return -1;
+        for (int i = 0; i < nx; i++)
+            xn[i] = x[i] + h / 6.0 * (ks[i] + 2.0 * ks[nx + i] + 2.0 * ks[2 * nx + i] + ks[3 * nx + i]);
+        if (!finite_all(xn, nx)) return -1;
+    } else {
+        if (rk4_step(c, x, u, h, xn, xs, ks)) return -1;
+        for (int s = 0; s < 4; s++) {
+            if (set_point(c, xs + s * nx, u)) return -1;
+            for (int j = 0; j < nz; j++) {
+                const double *prev = s ? dk + ((s - 1) * nz + j) * nx : NULL;
+                for (int i = 0; i < nx; i++) seed[i] = (i == j ? 1.0 : 0.0) + (prev ? frac[s] * h * prev[i] : 0.0);
+                for (int i = 0; i < nu; i++) seed[nx + i] = (nx + i == j) ? 1.0 : 0.0;
+                if (eval_df(c, seed, dk + (s * nz + j) * nx)) return -1;
+            }
         }
     }
     for (int j = 0; j < nz; j++)
