@@ -253,18 +253,20 @@ class Profile:
         return "; ".join(parts) + f"; rest (Python, cost, other projections) {rest:.3f} s ({100 * rest / total:.1f} %)"
 
 
-def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profile, reps: int = 3) -> tuple[float, str]:
+def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profile,
+                              reps: int = 3) -> tuple[float, float, str]:
     """The time PRONTO's run spent on second derivatives. Where FmiModel linearizes through the FMU's
     second-order entry point (keeping f'' for weighted_hessians), a linearization includes them: its extra
     time over the first-order kernel's, measured here at the final trajectory (best of reps), is counted
     for every linearization of the run that went through that entry point, plus the time inside
     weighted_hessians. The first-order kernel takes the FMU's vector entry point where it has one (all
     columns of a stage in one or two calls: the cheapest first derivatives the FMU offers), so the extra
-    is what the second derivatives add, not what a slower first-order path would cost."""
+    is what the second derivatives add, not what a slower first-order path would cost. Second figure: the
+    same against a first-order kernel of one fmi2GetDirectionalDerivative per column (any ME FMU's path)."""
     n = len(h)
     t_wh = prof.seconds["weighted_hessians"]
     if not model._stage_size:
-        return t_wh, "inside weighted_hessians"
+        return t_wh, t_wh, "inside weighted_hessians"
 
     def best(fn) -> float:
         out = []
@@ -276,15 +278,22 @@ def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profil
     X, U = traj.X[:n], traj.U
     t_fused = best(lambda: model.linearize(h, X, U))
     size, model._stage_size = model._stage_size, 0
+    vdd = model._ctx.get_vector_dir_der
     try:
         t_plain = best(lambda: model.linearize(h, X, U))
+        model._ctx.get_vector_dir_der = None       # as for an FMU without the vector entry point
+        t_columns = best(lambda: model.linearize(h, X, U))
     finally:
         model._stage_size = size
+        model._ctx.get_vector_dir_der = vdd
     extra = max(0.0, t_fused - t_plain)
-    return t_wh + prof.fused * extra, (
+    extra_columns = max(0.0, t_fused - t_columns)
+    # (the second figure: against a first-order kernel of fmi2GetDirectionalDerivative column by column)
+    return t_wh + prof.fused * extra, t_wh + prof.fused * extra_columns, (
         f"weighted_hessians {t_wh:.3f} s in {prof.calls['weighted_hessians']} calls + {prof.fused} second-order "
         f"linearizations x {1e3 * extra:.1f} ms, the second-order linearization's {1e3 * t_fused:.1f} ms less the "
-        f"first-order kernel's {1e3 * t_plain:.1f} ms")
+        f"first-order kernel's {1e3 * t_plain:.1f} ms; against column-by-column fmi2GetDirectionalDerivative "
+        f"({1e3 * t_columns:.1f} ms a linearization) x {1e3 * extra_columns:.1f} ms")
 
 
 # ------------------------------------------------------------- the problems
@@ -359,7 +368,7 @@ def run_problem(which: str, args) -> dict:
         t0 = time.perf_counter()
         res = pronto(model, cost, curve.x0, xi0, reg, opts)
         t_pronto = time.perf_counter() - t0
-    d2_seconds, d2_how = second_derivative_seconds(model, cost.h, res.traj, prof)
+    d2_seconds, d2_columns, d2_how = second_derivative_seconds(model, cost.h, res.traj, prof)
     u_lo, u_hi = model.bounds[0][6:], model.bounds[1][6:]
     Xi, Ui, J_ipopt, t_build, t_ipopt, it_ipopt, status = solve_ipopt(f, cost, curve.x0, xi0, args.tol, u_lo, u_hi)
     # IPOPT's optimum evaluated with the same discrete cost and checked against the FMU's RK4 map
@@ -387,14 +396,16 @@ def run_problem(which: str, args) -> dict:
     print(f"[{which}] log: " + str([(r.iteration, f"{r.cost:.6g}", f"{r.dg_zeta:.2e}", round(r.step, 3), r.direction)
                                      for r in res.log]))
     model.close()
-    share = d2_seconds / t_pronto
+    share, share_columns = d2_seconds / t_pronto, d2_columns / t_pronto
     row = {"problem": which, "t_pronto": t_pronto, "t_ipopt": t_ipopt, "t_build": t_build, "it_pronto": res.iterations,
            "it_ipopt": it_ipopt, "cost_pronto": res.cost, "cost_ipopt": g_ipopt, "share": share,
+           "share_columns": share_columns,
            "converged": res.converged, "ipopt_status": status}
     print(f"[{which}] RESULT wall PRONTO {t_pronto:.2f} s / IPOPT {t_ipopt:.2f} s (+{t_build:.2f} s build): "
           f"IPOPT/PRONTO {t_ipopt / t_pronto:.2f}x; iterations PRONTO {res.iterations} / IPOPT {it_ipopt}; "
           f"cost ratio PRONTO/IPOPT {res.cost / g_ipopt:.6f}; second derivatives {100 * share:.1f} % of "
-          f"PRONTO's time ({d2_seconds:.3f} s: {d2_how})", flush=True)
+          f"PRONTO's time ({d2_seconds:.3f} s: {d2_how}); against the column-by-column first-order kernel "
+          f"{100 * share_columns:.1f} %", flush=True)
     return row
 
 
@@ -421,11 +432,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     rows = [run_problem(p, args) for p in (PROBLEMS if args.problem == "all" else (args.problem,))]
     print("summary (wall PRONTO / IPOPT solve, IPOPT/PRONTO, iterations PRONTO / IPOPT, cost ratio PRONTO/IPOPT, "
-          "second-derivative share of PRONTO's time):")
+          "second-derivative share of PRONTO's time against the first-order kernel through the vector entry point, "
+          "and against one through fmi2GetDirectionalDerivative column by column):")
     for r in rows:
         print(f"  {r['problem']:9s} {r['t_pronto']:7.2f} s / {r['t_ipopt']:7.2f} s  {r['t_ipopt'] / r['t_pronto']:5.2f}x  "
               f"it {r['it_pronto']:3d} / {r['it_ipopt']:3d}  cost ratio {r['cost_pronto'] / r['cost_ipopt']:.6f}  "
-              f"d2 {100 * r['share']:4.1f} %  {'converged' if r['converged'] else 'NOT converged'} / {r['ipopt_status']}")
+              f"d2 {100 * r['share']:4.1f} % ({100 * r['share_columns']:4.1f} %)  "
+              f"{'converged' if r['converged'] else 'NOT converged'} / {r['ipopt_status']}")
     return 0
 
 

@@ -35,8 +35,9 @@ static inline double AD2_F(hess)(const AD2_T *a, int i, int j)
     return (i >= lo && j < hi) ? a->s[AD2_ROW(AD2_W, i - lo) + j - lo] : 0.0;
 }
 
-/* the derivatives with respect to p_0..p_{n-1}: g[0..n) and h (packed n x n triangle); NaN if overflowed */
-static inline void AD2_F(derivatives)(const AD2_T *a, int n, double *g, double *h)
+/* the derivatives with respect to p_0..p_{n-1} into g[0..n) and h (packed n x n triangle) that are zero on
+ * entry: the stored ones are written, the others stay zero; NaN everywhere if overflowed */
+static inline void AD2_F(derivatives_into_zeros)(const AD2_T *a, int n, double *g, double *h)
 {
     const int lo = (int)a->s[AD2_LO], hi = (int)a->s[AD2_HI];
     if (lo < 0) {
@@ -44,8 +45,6 @@ static inline void AD2_F(derivatives)(const AD2_T *a, int n, double *g, double *
         for (int q = 0; q < n * (n + 1) / 2; q++) h[q] = NAN;
         return;
     }
-    memset(g, 0, sizeof(double) * (size_t)n);
-    memset(h, 0, sizeof(double) * (size_t)(n * (n + 1) / 2));
     const int top = hi < n ? hi : n;
     for (int i = lo; i < top; i++) {
         g[i] = a->s[AD2_G + i - lo];
@@ -290,12 +289,11 @@ static inline int AD2_F(is_finite_p)(const double *a)
 {
     if (!isfinite(a[AD2_V])) return 0;
     const int n = (int)a[AD2_HI] - (int)a[AD2_LO];
-    for (int i = 0; i < n; i++) {
-        if (!isfinite(a[AD2_G + i])) return 0;
-        for (int j = i; j < n; j++)
-            if (!isfinite(a[AD2_ROW(AD2_W, i) + j])) return 0;
-    }
-    return 1;
+    double t = 0.0; /* x * 0 is 0 for a finite x, NaN otherwise: one sum checks them all */
+    for (int i = 0; i < n; i++) t += a[AD2_G + i] * 0.0;
+    for (int i = 0; i < n; i++)
+        for (int j = i; j < n; j++) t += a[AD2_ROW(AD2_W, i) + j] * 0.0;
+    return t == 0.0;
 }
 
 /* ------------------------------------------------------------ the extended mass matrix's system */

@@ -878,6 +878,10 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
     p.derivatives_only = only_state_derivatives(vUnknown_ref, nUnknown);
     /* the windowed numbers where every result fits their window (unit seeds, the usual case) */
     int full = !fits;
+    if (K > 0) { /* the derivatives not stored in a result are zero */
+        memset(dvUnknown, 0, sizeof(double) * nUnknown * K);
+        memset(d2vUnknown, 0, sizeof(double) * nUnknown * P);
+    }
     if (fits) {
         if (ltcar_evaluate_second_order_windowed(&p, state_w, input_w, &ew, c->message, sizeof c->message) != LTCAR_OK)
             return report_model_failure(c, fn);
@@ -901,7 +905,7 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
             const int i = state_index(vr), j = input_index(vr);
             const ad2 *r = ltcar_field2(&e, vr) ? ltcar_field2(&e, vr) : i >= 0 ? &state[i] : &input[j];
             vUnknown[k] = ad2_value(r);
-            if (K > 0) ad2_derivatives(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
+            if (K > 0) ad2_derivatives_into_zeros(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
         }
     } else {
         for (size_t k = 0; k < nUnknown; k++) {
@@ -910,7 +914,7 @@ Status instance_second_directional_derivative(Instance *c, const char *fn, const
             const ad2w *r = ltcar_field2w(&ew, vr) ? ltcar_field2w(&ew, vr)
                           : i >= 0 ? &state_w[i] : &input_w[j];
             vUnknown[k] = ad2w_value(r);
-            if (K > 0) ad2w_derivatives(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
+            if (K > 0) ad2w_derivatives_into_zeros(r, (int)K, dvUnknown + k * K, d2vUnknown + k * P);
         }
     }
     const int all_finite = first_not_finite(vUnknown, nUnknown) == nUnknown

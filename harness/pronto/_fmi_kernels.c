@@ -411,16 +411,20 @@ static void rk4_stage_tangents(int nx, int nu, const double *J, double h, double
     for (int s = 0; s < 4; s++) {
         double *Ys = Y + s * nz * nz;
         const double *Js = J + s * nx * nz;
+        const double c = frac[s] * h;
         for (int i = 0; i < nz; i++)
-            for (int a = 0; a < nz; a++)
-                Ys[i * nz + a] = (i == a ? 1.0 : 0.0) + (s && i < nx ? frac[s] * h * dk[i * nz + a] : 0.0);
+            for (int a = 0; a < nz; a++) Ys[i * nz + a] = (i == a ? 1.0 : 0.0) + (s && i < nx ? c * dk[i * nz + a] : 0.0);
+        /* dk_s = J_s Y_s = J_s + c J_s,x dk_{s-1} (the input rows of Y_s are the identity's; Y_0 = I) */
+        double dn[PK_DD2_MAXZ * PK_DD2_MAXZ];
         for (int i = 0; i < nx; i++)
             for (int a = 0; a < nz; a++) {
-                double v = 0.0;
-                for (int q = 0; q < nz; q++) v += Js[i * nz + q] * Ys[q * nz + a];
-                dk[i * nz + a] = v;
+                double v = Js[i * nz + a];
+                if (s)
+                    for (int q = 0; q < nx; q++) v += c * Js[i * nz + q] * dk[q * nz + a];
+                dn[i * nz + a] = v;
                 if (Fz) Fz[i * nz + a] += h / 6.0 * weight[s] * v;
             }
+        memcpy(dk, dn, sizeof(double) * (size_t)(nx * nz));
     }
 }
 
