@@ -265,6 +265,11 @@ class FmiModel(DiscreteModel):
                     "output sensitivities")
         return Y, dY
 
+    def expect_second_derivatives(self) -> None:
+        # the next linearizations go through the second-order entry point at once (no first-order one
+        # whose points the first weighted_hessians call would have to evaluate again)
+        self._second_order_used = True
+
     def weighted_hessians(self, h, X, U, Lam, rel_step=None, central=False):
         rel_step = (1e-5 if central else 1e-7) if rel_step is None else rel_step
         h, X, U, Lam = (np.ascontiguousarray(a, float) for a in (h, X, U, Lam))

@@ -61,6 +61,11 @@ class DiscreteModel(ABC):
         """sum_i Lam[k, i] d2 F_i / dz2 at (X[k], U[k]): (n, nz, nz); Lam[k] multiplies step k.
         Differences of exact first derivatives, central or forward, step rel_step * max(1, |z_j|)."""
 
+    def expect_second_derivatives(self) -> None:
+        """A hint from a second-order method: weighted_hessians will follow each linearize at the same
+        points (a model may then evaluate both at once). The default ignores it."""
+        return None
+
     @abstractmethod
     def project(self, h: np.ndarray, x0: np.ndarray, alpha: np.ndarray, mu: np.ndarray,
                 K: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

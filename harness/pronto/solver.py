@@ -188,6 +188,7 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
     eps_note = ""
     prev_measure = np.inf
     reg_scale = init_scale if opt.regulator_from_initial else 1.0
+    model.expect_second_derivatives()      # each iteration's linearization is followed by weighted_hessians
     for i in range(opt.max_iter + 1):
         t0 = time.perf_counter()
         if cs is not None and cost.delta > 0 and cost.feasible(traj.X, traj.U):
