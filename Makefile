@@ -162,14 +162,14 @@ demo: $(FMU) $(KERNELS)
 
 # C micro-benchmark: the model compiled from the same sources, and the FMU binary called from C
 BENCH_C := build/bench/bench_derivative
-$(BENCH_C): benchmarks/bench_derivative.c fmu_src/ltcar_model.c $(MODEL_HDR) $(GEN_HDR) $(STAMP)
+$(BENCH_C): benchmarks/bench_derivative.c benchmarks/bench_fmi_common.h fmu_src/ltcar_model.c $(MODEL_HDR) $(GEN_HDR) $(STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(filter-out -fPIC -fvisibility=hidden,$(CFLAGS)) -I$(FMPY_C) -Ibuild/generated -Ifmu_src \
 	  benchmarks/bench_derivative.c fmu_src/ltcar_model.c -o $@ -ldl -lm
 
 # the derivatives PRONTO needs at one RK4 stage point: first-order calls against the second-order entry point
 BENCH_STAGE := build/bench/bench_stage_derivatives
-$(BENCH_STAGE): benchmarks/bench_stage_derivatives.c $(GEN_HDR) $(STAMP)
+$(BENCH_STAGE): benchmarks/bench_stage_derivatives.c benchmarks/bench_fmi_common.h $(GEN_HDR) $(STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(filter-out -fPIC -fvisibility=hidden,$(CFLAGS)) -I$(FMPY_C) -Ibuild/generated -Ifmu_src \
 	  benchmarks/bench_stage_derivatives.c -o $@ -ldl -lm

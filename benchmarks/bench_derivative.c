@@ -22,18 +22,12 @@
 #include <string.h>
 #include <time.h>
 
+#include "bench_fmi_common.h"
 #include "fmi2FunctionTypes.h"
 #include "ltcar_model.h"
 #include "model_variables.h"
 
 #define N_POINTS 64
-
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static double wall(void)
 {
@@ -42,22 +36,6 @@ static double wall(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env;
-    if (status >= fmi2Warning) fprintf(stderr, "[%s] %s: %s\n", name, category, message);
-}
-
-static void *alloc_memory(size_t n, size_t size) { return calloc(n, size); }
-
-static void *load(void *lib, const char *name)
-{
-    void *sym = dlsym(lib, name);
-    if (!sym) { fprintf(stderr, "%s not exported: %s\n", name, dlerror()); exit(2); }
-    return sym;
-}
-#define LOAD(lib, type, name) type name; { void *s_ = load((lib), #name); memcpy(&name, &s_, sizeof name); }
 
 static void default_parameters(CarParameters *p)
 {
@@ -98,17 +76,8 @@ int main(int argc, char **argv)
     const int reps = argc > 2 ? atoi(argv[2]) : 5;
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "dlopen %s: %s\n", argv[1], dlerror()); return 2; }
-    LOAD(lib, fmi2InstantiateTYPE *, fmi2Instantiate)
-    LOAD(lib, fmi2FreeInstanceTYPE *, fmi2FreeInstance)
-    LOAD(lib, fmi2SetupExperimentTYPE *, fmi2SetupExperiment)
-    LOAD(lib, fmi2EnterInitializationModeTYPE *, fmi2EnterInitializationMode)
-    LOAD(lib, fmi2ExitInitializationModeTYPE *, fmi2ExitInitializationMode)
-    LOAD(lib, fmi2EnterContinuousTimeModeTYPE *, fmi2EnterContinuousTimeMode)
-    LOAD(lib, fmi2SetContinuousStatesTYPE *, fmi2SetContinuousStates)
-    LOAD(lib, fmi2GetDerivativesTYPE *, fmi2GetDerivatives)
-    LOAD(lib, fmi2GetDirectionalDerivativeTYPE *, fmi2GetDirectionalDerivative)
+    LOAD_MODEL_EXCHANGE(lib)
     LOAD(lib, fmi2GetRealTYPE *, fmi2GetReal)
-    LOAD(lib, fmi2SetRealTYPE *, fmi2SetReal)
     LOAD(lib, fmi2DoStepTYPE *, fmi2DoStep)
 
     static double x[N_POINTS][LTCAR_NX], u[N_POINTS][LTCAR_NU];

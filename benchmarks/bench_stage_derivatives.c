@@ -24,6 +24,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "bench_fmi_common.h"
 #include "fmi2FunctionTypes.h"
 #include "ltcar_model.h"
 #include "model_variables.h"
@@ -38,29 +39,6 @@ typedef fmi2Status second_fn(fmi2Component, const fmi2ValueReference[], size_t, 
                              const fmi2Real[], const fmi2Real[], const fmi2ValueReference[], size_t, fmi2Real[],
                              fmi2Real[], fmi2Real[]);
 
-static double now(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                   fmi2String message, ...)
-{
-    (void)env;
-    if (status >= fmi2Warning) fprintf(stderr, "[%s] %s: %s\n", name, category, message);
-}
-
-static void *alloc_memory(size_t n, size_t size) { return calloc(n, size); }
-
-static void *load(void *lib, const char *name)
-{
-    void *sym = dlsym(lib, name);
-    if (!sym) { fprintf(stderr, "%s not exported: %s\n", name, dlerror()); exit(2); }
-    return sym;
-}
-#define LOAD(lib, type, name) type name; { void *s_ = load((lib), #name); memcpy(&name, &s_, sizeof name); }
 
 /* points from mild to large slips (rear slip angle up to ~0.15 rad, kappa_rear up to 0.12) */
 static void make_points(double z[N_POINTS][NZ])
@@ -80,16 +58,7 @@ int main(int argc, char **argv)
     const int variant = argc > 3 ? atoi(argv[3]) : 1;
     void *lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!lib) { fprintf(stderr, "dlopen %s: %s\n", argv[1], dlerror()); return 2; }
-    LOAD(lib, fmi2InstantiateTYPE *, fmi2Instantiate)
-    LOAD(lib, fmi2FreeInstanceTYPE *, fmi2FreeInstance)
-    LOAD(lib, fmi2SetupExperimentTYPE *, fmi2SetupExperiment)
-    LOAD(lib, fmi2EnterInitializationModeTYPE *, fmi2EnterInitializationMode)
-    LOAD(lib, fmi2ExitInitializationModeTYPE *, fmi2ExitInitializationMode)
-    LOAD(lib, fmi2EnterContinuousTimeModeTYPE *, fmi2EnterContinuousTimeMode)
-    LOAD(lib, fmi2SetContinuousStatesTYPE *, fmi2SetContinuousStates)
-    LOAD(lib, fmi2GetDerivativesTYPE *, fmi2GetDerivatives)
-    LOAD(lib, fmi2GetDirectionalDerivativeTYPE *, fmi2GetDirectionalDerivative)
-    LOAD(lib, fmi2SetRealTYPE *, fmi2SetReal)
+    LOAD_MODEL_EXCHANGE(lib)
     LOAD(lib, fmi2SetIntegerTYPE *, fmi2SetInteger)
     LOAD(lib, second_fn *, ltcar_fmi2GetSecondDirectionalDerivative)
     LOAD(lib, vector_fn *, ltcar_fmi2GetVectorDirectionalDerivative)
@@ -118,7 +87,7 @@ int main(int argc, char **argv)
 
     const long n = 20000;
     double best_first = INFINITY, best_second = INFINITY, best_vector = INFINITY, checksum = 0.0, max_diff = 0.0;
-    double seed4[NZ * 4]; /* seeds of directions 4 h .. 4 h + 3 for half h, known-major */
+    double seed4[NZ * 4]; /* unit seeds of directions 0..3 and (seed4b) 4..7, known-major */
     double seed4b[NZ * 4];
     memset(seed4, 0, sizeof seed4);
     memset(seed4b, 0, sizeof seed4b);

@@ -50,6 +50,26 @@
 /* layout of s: value, range, first derivatives, then the second derivatives */
 enum { AD2_V = 0, AD2_LO = 1, AD2_HI = 2, AD2_G = 3 };
 
+/* X = U^-1 L^-1 P R for m right-hand-side columns at once (the column index innermost): the factors of
+ * P A = L U from an elimination on the values (f below the diagonal of L, a the upper triangle of U,
+ * rdiag = 1 / diag(U), perm the row order), rows of R and X of stride ld (the kinds' solves, ad2_impl.h) */
+static inline void ad2_lu_solve_columns(int n, const int perm[5], double f[5][5], double a[5][5],
+                                        const double rdiag[5], int m, const double *R, int ld, double *X)
+{
+    for (int i = 0; i < n; i++) {
+        double *xi = X + i * ld;
+        for (int q = 0; q < m; q++) xi[q] = R[perm[i] * ld + q];
+        for (int k = 0; k < i; k++)
+            for (int q = 0; q < m; q++) xi[q] -= f[i][k] * X[k * ld + q];
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double *xi = X + i * ld;
+        for (int j = i + 1; j < n; j++)
+            for (int q = 0; q < m; q++) xi[q] -= a[i][j] * X[j * ld + q];
+        for (int q = 0; q < m; q++) xi[q] *= rdiag[i];
+    }
+}
+
 #define AD2_T ad2
 #define AD2_F(name) ad2_##name
 #define AD2_W AD2_N

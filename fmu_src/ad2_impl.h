@@ -384,18 +384,9 @@ static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5
             const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
             for (int p = 0; p < m; p++) r1[i][o + p] -= e[AD2_G + p] * zv[j];
         }
-    /* the first derivatives z_a = U^-1 L^-1 P r_a, all a at once (the direction innermost) */
+    /* the first derivatives z_a = U^-1 L^-1 P r_a, all a at once */
     double zg[5][AD2_W];
-    for (int i = 0; i < n; i++) {
-        for (int g = 0; g < w; g++) zg[i][g] = r1[perm[i]][g];
-        for (int k = 0; k < i; k++)
-            for (int g = 0; g < w; g++) zg[i][g] -= f[i][k] * zg[k][g];
-    }
-    for (int i = n - 1; i >= 0; i--) {
-        for (int j = i + 1; j < n; j++)
-            for (int g = 0; g < w; g++) zg[i][g] -= a[i][j] * zg[j][g];
-        for (int g = 0; g < w; g++) zg[i][g] *= rdiag[i];
-    }
+    ad2_lu_solve_columns(n, perm, f, a, rdiag, w, &r1[0][0], AD2_W, &zg[0][0]);
     /* - A_ab z - A_a z_b - A_b z_a */
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) {
@@ -410,16 +401,7 @@ static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5
             }
         }
     double zh[5][AD2_WH];
-    for (int i = 0; i < n; i++) {
-        for (int q = 0; q < np; q++) zh[i][q] = r2[perm[i]][q];
-        for (int k = 0; k < i; k++)
-            for (int q = 0; q < np; q++) zh[i][q] -= f[i][k] * zh[k][q];
-    }
-    for (int i = n - 1; i >= 0; i--) {
-        for (int j = i + 1; j < n; j++)
-            for (int q = 0; q < np; q++) zh[i][q] -= a[i][j] * zh[j][q];
-        for (int q = 0; q < np; q++) zh[i][q] *= rdiag[i];
-    }
+    ad2_lu_solve_columns(n, perm, f, a, rdiag, np, &r2[0][0], AD2_WH, &zh[0][0]);
     for (int i = 0; i < n; i++) {
         z[i].s[AD2_V] = zv[i];
         z[i].s[AD2_LO] = lo;
