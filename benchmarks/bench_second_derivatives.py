@@ -9,7 +9,9 @@ Measured in one run, the finite differences being the baseline:
      of exact first derivatives (PRONTO's default without the entry point) and central ones; best of
      --repeat, and the largest difference between them relative to the largest entry;
   2. two PRONTO runs from xi_0, exact and finite differences: iterations, final cost, wall time and the
-     share of it spent in the second derivatives (time inside model.weighted_hessians).
+     share of it spent in the second derivatives (time inside model.weighted_hessians, on a model built
+     with reuse_stage_derivatives=False so that every second-order evaluation of the FMU happens there:
+     PRONTO's default fuses them into the linearizations, see bench_pronto_casadi.py for that accounting).
 
     .venv/bin/python benchmarks/bench_second_derivatives.py [--repeat 5] [--max-iter 100] [--no-pronto]
 """
@@ -123,6 +125,9 @@ def main(argv=None) -> int:
         model.close()
         return 0
     runs = {}
+    model.close()
+    model = FmiModel(parameters=car.parameters, inputs=names, reuse_stage_derivatives=False)
+    dd2 = model._ctx.get_second_dir_der   # this instance's entry point
     for exact in (False, True):
         label = "exact" if exact else "finite differences"
         out = runs[label] = run_pronto(model, cost, curve.x0, xi0, reg, args.max_iter, exact, dd2)
