@@ -107,7 +107,8 @@ def run_steps(model, curves, path, s0, args, car):
         rows.append(row)
         print(json.dumps(row), flush=True)
 
-    exploration_strategy(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), reg, options(args), on_step=on_step)
+    kw = {"predictor": args.predictor} if "predictor" in inspect.signature(exploration_strategy).parameters else {}
+    exploration_strategy(model, curves, lambda c: (TRACK_Q, R, TRACK_Q), reg, options(args), on_step=on_step, **kw)
     return rows
 
 
@@ -127,6 +128,9 @@ def main() -> int:
                          "tr.preconditioner=gauss-newton; repeatable")
     ap.add_argument("--regulator-scale", type=float, default=1.0,
                     help="the projection's regulator Q (and P1) times this factor (the study's weights: 1)")
+    ap.add_argument("--predictor", default="none",
+                    help="the continuation's start at the next speed: secant (extrapolating the last two optima "
+                         "by station) or none (the last optimum)")
     ap.add_argument("--json", default=None, help="write the rows here")
     args = ap.parse_args()
     car = resolve_car("sports")

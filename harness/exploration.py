@@ -195,6 +195,47 @@ def remap_by_station(traj: Trajectory, old: DesiredCurve, new: DesiredCurve) -> 
     return Trajectory(X, U[:-1])
 
 
+def constant_speed(curve: DesiredCurve) -> float | None:
+    """The continuation parameter of a constant-speed desired curve (Algorithm 5): its speed, when the
+    curve's `extra["v"]` is one constant value (to 1e-9 relative), else None (no secant predictor)."""
+    v = curve.extra.get("v")
+    if v is None:
+        return None
+    v = np.asarray(v, float)
+    if v.size == 0 or not np.all(np.isfinite(v)) or np.ptp(v) > 1e-9 * max(1.0, float(np.abs(v).max())):
+        return None
+    return float(v[0])
+
+
+def secant_ratio(p_older: float | None, p_last: float | None, p_new: float | None) -> float | None:
+    """(p_new - p_last) / (p_last - p_older) for a continuation moving monotonically through the three
+    parameters, else None (a parameter missing, repeated, or the direction reversed)."""
+    if p_older is None or p_last is None or p_new is None:
+        return None
+    if not (p_last - p_older) * (p_new - p_last) > 0:
+        return None
+    return (p_new - p_last) / (p_last - p_older)
+
+
+def secant_predictor(older: Trajectory, older_curve: DesiredCurve, last: Trajectory, last_curve: DesiredCurve,
+                     new: DesiredCurve, ratio: float) -> Trajectory:
+    """The secant predictor of a continuation over a parameter p (predictor-corrector continuation, as in
+    Algorithm 1): from the optima at p_{k-1} (`older`) and p_k (`last`), the start at p_{k+1}
+    xi_0 = xi*(p_k) + ratio (xi*(p_k) - xi*(p_{k-1})), ratio = (p_{k+1} - p_k) / (p_k - p_{k-1}), with both
+    optima taken as functions of the desired station (each carried onto the new grid by remap_by_station,
+    velocity states scaled to the new desired speed), so the extrapolation acts on the shape of the optimum
+    along the path (e.g. how much it slows and runs wide in a corner), not on its timing. ratio = 0 is
+    remap_by_station(last). The first state stays the new curve's x0."""
+    if not np.isfinite(ratio) or ratio < 0:
+        raise ValueError(f"secant ratio must be a finite number >= 0, got {ratio!r}")
+    a = remap_by_station(older, older_curve, new)
+    b = remap_by_station(last, last_curve, new)
+    X = b.X + ratio * (b.X - a.X)
+    U = b.U + ratio * (b.U - a.U)
+    X[0] = new.x0
+    return Trajectory(X, U)
+
+
 @dataclass
 class StepResult:
     curve: DesiredCurve
@@ -203,22 +244,41 @@ class StepResult:
     input_names: tuple[str, ...] = INPUTS   # the model's inputs: the columns of result.traj.U
 
 
+PREDICTORS = ("secant", "none")
+
+
 def exploration_strategy(model: DiscreteModel, curves: Sequence[DesiredCurve],
                  weights: Callable[[DesiredCurve], tuple[np.ndarray, np.ndarray, np.ndarray]],
                  regulator: RegulatorWeights, options: ProntoOptions | None = None,
                  on_iteration: Callable[[int, IterationRecord], None] | None = None,
-                 on_step: Callable[[int, StepResult], None] | None = None) -> list[StepResult]:
+                 on_step: Callable[[int, StepResult], None] | None = None,
+                 predictor: str = "none",
+                 parameter: Callable[[DesiredCurve], float | None] = constant_speed) -> list[StepResult]:
     """Algorithm 3: xi_opt^i = PO_Newt(xi_0^i, xi_d^i), xi_0^{i+1} = xi_opt^i (remapped by station);
     xi_0^1 = P(xi_d^1). The desired inputs are the curve's columns of the model's inputs; `weights`
-    returns (Q, R, P1) for the model's states and inputs."""
+    returns (Q, R, P1) for the model's states and inputs.
+
+    predictor="none" (default): each start is the last optimum. "secant": from the third curve on, when
+    `parameter` gives each of the last three curves a continuation parameter (default: the constant speed
+    of a constant-speed curve; None for other curves, e.g. the chicane's references) that changes
+    monotonically, the start is secant_predictor's extrapolation of the last two optima (measured at the
+    tire limit in docs/pronto.md: fewer iterations on some steps, more on others; not the default)."""
+    if predictor not in PREDICTORS:
+        raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
     steps: list[StepResult] = []
     cols = input_columns(model.input_names)
     for i, curve in enumerate(curves):
         Q, R, P1 = weights(curve)
         ud = curve.ud[:, cols]
         cost = LeastSquaresCost(curve.t, curve.xd, ud, Q, R, P1)
+        ratio = None
+        if predictor == "secant" and i >= 2:
+            ratio = secant_ratio(*(parameter(c) for c in (curves[i - 2], curves[i - 1], curve)))
         if i == 0:
             initial = Trajectory(curve.xd, ud[:-1])
+        elif ratio is not None:
+            initial = secant_predictor(steps[-2].result.traj, steps[-2].curve, steps[-1].result.traj,
+                                       steps[-1].curve, curve, ratio)
         else:
             initial = remap_by_station(steps[-1].result.traj, steps[-1].curve, curve)
         t0 = time.perf_counter()
