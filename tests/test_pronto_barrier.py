@@ -184,8 +184,8 @@ def test_vehicle_hairpin_section_beyond_the_fold_without_fmu_refusals():
     fallback="best" made it refuse 319 times), every iterate keeps |kappa| <= 1 (saturated) and the speed guards,
     and the cost decreases. (The
     steering limit is a barrier term only; this start steers beyond it, and 8 iterations do not bring it
-    back inside.) (This start does not converge
-    in 40 iterations with either fallback: see docs/pronto.md.)"""
+    back inside.) (With trial_feedback="regulator" this start does not converge in 40 iterations with either
+    fallback; with the default "lq" and fallback="lm" it converges in 21: see docs/pronto.md.)"""
     from harness.exploration import controlled_inputs, hairpin_circuit_path, quasi_static_curve
     from harness.exploration_studies import REG_Q, REG_R, TRACK_Q, TRACK_R, input_weights
     from harness.manoeuvres import constant_speed
@@ -211,7 +211,9 @@ def test_vehicle_hairpin_section_beyond_the_fold_without_fmu_refusals():
         refusals = [m for s, m in model._log.messages if s >= 3]
         assert not refusals, refusals[:3]
         costs = [r.cost for r in res.log]
-        assert len(costs) == 9 and all(b < a for a, b in zip(costs, costs[1:])) and costs[-1] < 0.1 * costs[0]
+        # every step decreases g; a record whose barrier parameter was just decreased starts a new g
+        same_eps = [(a.cost, b.cost) for a, b in zip(res.log, res.log[1:]) if "barrier parameter decreased" not in b.note]
+        assert len(costs) == 9 and len(same_eps) >= 7 and all(b < a for a, b in same_eps) and costs[-1] < 0.1 * costs[0]
         m = res.constraint_margins
         assert m["kappa_rear >= -1"] >= 0 and m["kappa_rear <= 1"] >= 0, m        # saturated in the projection
         assert all(v > 0 for name, v in m.items() if "speed" in name or "v_x" in name), m   # the guards

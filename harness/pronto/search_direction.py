@@ -68,6 +68,7 @@ class SearchDirection:
     shift: float = 0.0  # delta of the inertia correction (0 unless kind == SHIFTED)
     alternatives: tuple = ()  # fallback="best": other descent directions for the solver to try
     blocks: tuple | None = None  # fallback="lm": (W2, PN, q, r) of the second-order model
+    feedback: np.ndarray | None = None  # SECOND_ORDER: the LQ problem's feedback G (n, nu, nx), v = -G z - g
 
 
 def _quadratic(W, PN, Z, V):
@@ -105,10 +106,13 @@ def search_direction(model: DiscreteModel, cost: LeastSquaresCost, traj: Traject
         lam = lq.costate(Fz, K, q[:n], r, q[n])                         # closed-loop costate
         W2 = W + model.weighted_hessians(h, traj.X[:n], traj.U, lam[1:], rel_step, central)
         try:                                                            # the exact Newton direction
-            Z, V, dg, _ = _solve(Fz, W2, q[:n], r, PN, q[n])
+            sol = lq.backward(Fz, W2, q[:n], r, PN, q[n])
+            Z, V = lq.forward(Fz, sol)
+            dg = float(np.sum(q[:n] * Z[:-1]) + q[n] @ Z[-1] + np.sum(r * V))
             if descent(Z, V, dg, "second-order"):
                 return SearchDirection(Trajectory(Z, V), dg, _quadratic(W2, PN, Z, V), SECOND_ORDER,
-                                       blocks=(W2, PN, q, r) if fallback in REGULARIZED_FALLBACKS else None)
+                                       blocks=(W2, PN, q, r) if fallback in REGULARIZED_FALLBACKS else None,
+                                       feedback=sol.G)
         except lq.NotPositiveDefinite as exc:
             note = f"second-order LQ problem not positive definite at grid index {exc.k} (t = {cost.t[exc.k]:.3f} s)"
         if fallback in REGULARIZED_FALLBACKS:

@@ -29,6 +29,9 @@ from .steihaug import TRUST_REGION, TrOptions, TrState, tr_step
 from .trust_region import REGULARIZED, LmOptions, LmState, lm_step
 
 
+TRIAL_FEEDBACKS = ("lq", "regulator")
+
+
 @dataclass
 class ProntoOptions:
     tol: float = 1e-8               # stop when -Dg(xi).zeta < tol
@@ -61,6 +64,14 @@ class ProntoOptions:
     # continuation steps as they were
     initial_feasible: bool = True
     initial_margin: float = 0.1
+    # the feedback that projects the trial curves xi + gamma zeta of the exact Newton and Levenberg-Marquardt
+    # steps: "lq" (default), the search direction's own LQ feedback G (its Riccati solution: v = -G z - g), so
+    # that the trial trajectory answers a state deviation as the second-order model's optimal policy does
+    # (the forward pass of differential dynamic programming); "regulator": K, the regulator designed about
+    # xi_i (also for the other directions: first-order, stagewise, shifted, trust-region). Any K gives the
+    # same Dg.zeta (a tangent zeta is a fixed point of DP), so the Armijo condition and the descent argument
+    # hold for both; measured at the tire limit (docs/pronto.md)
+    trial_feedback: str = "lq"
     # fallback="lm" (trust_region.py)
     lm: LmOptions = field(default_factory=LmOptions)
     # fallback="tr" (steihaug.py)
@@ -85,6 +96,8 @@ class ProntoOptions:
             raise ValueError("initial_regulator_scales must be positive factors")
         if not (self.tol > 0 and self.max_iter >= 0 and 0 < self.armijo_c < 1 and 0 < self.armijo_beta < 1):
             raise ValueError("invalid PRONTO options")
+        if self.trial_feedback not in TRIAL_FEEDBACKS:
+            raise ValueError(f"trial_feedback must be one of {TRIAL_FEEDBACKS}, got {self.trial_feedback!r}")
         if not self.initial_margin >= 0:
             raise ValueError("initial_margin must be >= 0")
         if not (0 < self.barrier_eps_min <= self.barrier_eps0 and 0 < self.barrier_shrink < 1
@@ -235,12 +248,15 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
             if d.kind == REGULARIZE:   # its Levenberg-Marquardt direction would come later: none at the cap
                 dg, note = -measure, (note + "; Dg.zeta of the previous step (no Levenberg-Marquardt direction "
                                               "is computed at the iteration cap)").strip("; ")
+            if eps_note:
+                note = "; ".join(x for x in (eps_note, note.strip("; ")) if x)
             log.append(IterationRecord(i, g, dg, 0.0, d.kind, 0, time.perf_counter() - t0, note, d.shift))
             break
         if d.kind == REGULARIZE:
             ls = None
         else:
-            ls = armijo(model, cost, x0, traj, g, d.zeta, d.dg, K, c=opt.armijo_c, beta=opt.armijo_beta,
+            Kt = d.feedback if opt.trial_feedback == "lq" and d.feedback is not None else K
+            ls = armijo(model, cost, x0, traj, g, d.zeta, d.dg, Kt, c=opt.armijo_c, beta=opt.armijo_beta,
                         max_backtracks=opt.max_backtracks, constraints=cs)
         if d.blocks is not None and (ls is None or ls.traj is None):
             # fallback="lm": the model is indefinite (or the Newton step found no decrease): Levenberg-Marquardt
@@ -249,7 +265,7 @@ def pronto(model: DiscreteModel, cost: LeastSquaresCost, x0, initial: Trajectory
                 st = tr_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, tr_state, opt.tr, cs)
                 kind = TRUST_REGION
             else:
-                st = lm_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, lm_state, opt.lm, cs)
+                st = lm_step(model, cost, x0, traj, g, Fz, K, W2, PN, q, r, lm_state, opt.lm, cs, opt.trial_feedback)
                 kind = REGULARIZED
             if st is not None:
                 d = SearchDirection(st.zeta, st.dg, st.d2g, kind, (d.note + "; " + st.note).strip("; "), st.lam)

@@ -105,8 +105,12 @@ class LmStep:
 
 
 def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, state: LmState,
-            opts: LmOptions | None = None, constraints=None) -> LmStep | None:
-    """The accepted regularized step from traj, or None if no lambda up to lam_max gave one."""
+            opts: LmOptions | None = None, constraints=None, feedback: str = "regulator") -> LmStep | None:
+    """The accepted regularized step from traj, or None if no lambda up to lam_max gave one. Trials are
+    projected with K (feedback="regulator") or with the feedback G of the regularized LQ problem's own
+    Riccati solution (feedback="lq"; solver.ProntoOptions.trial_feedback)."""
+    if feedback not in ("lq", "regulator"):
+        raise ValueError(f"feedback must be 'lq' or 'regulator', got {feedback!r}")
     from .search_direction import _quadratic
     opts = opts or LmOptions()
     n, nx, nz = Fz.shape
@@ -139,7 +143,8 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
         d2 = _quadratic(W2, PN, Z, V)
         pred = -(dg + 0.5 * d2)
         trials += 1
-        eta, g1 = trial_cost(model, cost, x0, Trajectory(traj.X + Z, traj.U + V), K, constraints, keep)
+        Kt = sol.G if feedback == "lq" else K
+        eta, g1 = trial_cost(model, cost, x0, Trajectory(traj.X + Z, traj.U + V), Kt, constraints, keep)
         failures += eta is None
         rho = (g0 - g1) / pred if np.isfinite(g1) else -np.inf
         if rho >= opts.eta:
@@ -147,7 +152,7 @@ def lm_step(model, cost, x0, traj: Trajectory, g0: float, Fz, K, W2, PN, q, r, s
             while rho >= opts.expand_rho and gamma < opts.max_expand:   # exploit a model that agrees
                 gt = 2.0 * gamma
                 pred_t = -(gt * dg + 0.5 * gt * gt * d2)
-                eta_t, g_t = trial_cost(model, cost, x0, Trajectory(traj.X + gt * Z, traj.U + gt * V), K,
+                eta_t, g_t = trial_cost(model, cost, x0, Trajectory(traj.X + gt * Z, traj.U + gt * V), Kt,
                                         constraints, keep)
                 trials += 1
                 if eta_t is None or not g_t < best[1] or not pred_t > 0 or (g0 - g_t) / pred_t < opts.eta:
