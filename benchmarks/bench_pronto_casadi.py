@@ -337,7 +337,7 @@ def run_problem(which: str, args) -> dict:
     # the shared initial trajectory: xi_0 = P(xi_d)
     desired = Trajectory(curve.xd, ud[:-1])
     # (at the tire limit the stiff regulator spins the car: its Q scaled down as PRONTO's first projection does)
-    opts = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback)
+    opts = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback, trial_feedback=args.trial_feedback)
     _, Fz = model.linearize(cost.h, desired.X[:-1], desired.U)
     for scale in opts.initial_regulator_scales:
         try:
@@ -412,6 +412,8 @@ def main(argv=None) -> int:
                          "lm-best; docs/pronto.md)")
     ap.add_argument("--tol", type=float, default=1e-8, help="PRONTO: -Dg.zeta tolerance; IPOPT: its tol")
     ap.add_argument("--max-iter", type=int, default=100, help="PRONTO's iteration limit")
+    ap.add_argument("--trial-feedback", choices=("lq", "regulator"), default="lq",
+                    help="PRONTO: the feedback projecting the Newton / LM trial curves (ProntoOptions.trial_feedback)")
     args = ap.parse_args(argv)
     rows = [run_problem(p, args) for p in (PROBLEMS if args.problem == "all" else (args.problem,))]
     print("summary (wall PRONTO / IPOPT solve, IPOPT/PRONTO, iterations PRONTO / IPOPT, cost ratio PRONTO/IPOPT, "

@@ -36,7 +36,7 @@ CIRCUITS = {"study": (study_track_path, 200.0), "hairpin": (hairpin_circuit_path
 def refusals(model: FmiModel) -> collections.Counter:
     """The FMU's error messages (status >= fmi2Error) so far, by kind."""
     c = collections.Counter()
-    for status, msg in model._log.messages:
+    for status, *_, msg in model._log.messages:   # (status, category, text)
         if status >= 3:
             kind = next((k for k in ("below minimum speed", "outside its range", "singular extended mass matrix",
                                      "non-finite") if k in msg), msg[:60])
@@ -102,7 +102,7 @@ def run_steps(model, curves, path, s0, args, car):
                "final_dg": float(res.log[-1].dg_zeta) if res.log else float("nan"),
                "max_path_error_m": fig["max_path_error_m"], "min_speed_m_s": fig["min_speed_m_s"],
                "seconds": round(step.seconds, 1), "fmu_refusals": dict(now - before), "directions": dict(kinds),
-               "points": len(step.curve.t)}
+               "points": len(step.curve.t), "start": getattr(step, "start", "")}
         before = now
         rows.append(row)
         print(json.dumps(row), flush=True)

@@ -22,8 +22,8 @@ import numpy as np
 from harness.fmi import STATE_NAMES
 from harness.manoeuvres import RoadPath, Segment, SpeedProfile
 from harness.pronto.cost import LeastSquaresCost
-from harness.pronto.model import DiscreteModel
-from harness.pronto.projection import Trajectory
+from harness.pronto.model import DiscreteModel, ModelEvaluationError
+from harness.pronto.projection import ProjectionError, Trajectory
 from harness.pronto.regulator import RegulatorWeights
 from harness.pronto.solver import IterationRecord, ProntoOptions, ProntoResult, pronto
 from harness.quasi_static import BeyondFoldError, QuasiStaticSolver
@@ -242,6 +242,7 @@ class StepResult:
     result: ProntoResult
     seconds: float
     input_names: tuple[str, ...] = INPUTS   # the model's inputs: the columns of result.traj.U
+    start: str = ""                         # the initial trajectory: desired curve, last optimum, secant predictor
 
 
 PREDICTORS = ("secant", "none")
@@ -275,16 +276,26 @@ def exploration_strategy(model: DiscreteModel, curves: Sequence[DesiredCurve],
         if predictor == "secant" and i >= 2:
             ratio = secant_ratio(*(parameter(c) for c in (curves[i - 2], curves[i - 1], curve)))
         if i == 0:
-            initial = Trajectory(curve.xd, ud[:-1])
+            initial, start = Trajectory(curve.xd, ud[:-1]), "desired curve"
         elif ratio is not None:
             initial = secant_predictor(steps[-2].result.traj, steps[-2].curve, steps[-1].result.traj,
                                        steps[-1].curve, curve, ratio)
+            start = f"secant predictor (ratio {ratio:.3g})"
         else:
-            initial = remap_by_station(steps[-1].result.traj, steps[-1].curve, curve)
+            initial, start = remap_by_station(steps[-1].result.traj, steps[-1].curve, curve), "last optimum"
         t0 = time.perf_counter()
-        res = pronto(model, cost, curve.x0, initial, regulator, options,
-                     callback=(lambda rec, i=i: on_iteration(i, rec)) if on_iteration else None)
-        step = StepResult(curve, res, time.perf_counter() - t0, tuple(model.input_names))
+        callback = (lambda rec, i=i: on_iteration(i, rec)) if on_iteration else None
+        try:
+            res = pronto(model, cost, curve.x0, initial, regulator, options, callback=callback)
+        except (ModelEvaluationError, ProjectionError) as exc:
+            if ratio is None:
+                raise
+            # the extrapolated curve left the model's domain before the first iteration (e.g. a slip
+            # extrapolated beyond the FMU's range): start from the last optimum instead
+            initial = remap_by_station(steps[-1].result.traj, steps[-1].curve, curve)
+            start = f"last optimum (the secant predictor's curve was refused: {exc})"
+            res = pronto(model, cost, curve.x0, initial, regulator, options, callback=callback)
+        step = StepResult(curve, res, time.perf_counter() - t0, tuple(model.input_names), start)
         steps.append(step)
         if on_step:
             on_step(i, step)

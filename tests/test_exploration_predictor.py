@@ -89,3 +89,69 @@ def test_constant_speed_only_for_constant_speed_curves():
 def test_exploration_strategy_refuses_an_unknown_predictor():
     with pytest.raises(ValueError, match="predictor must be one of"):
         exploration_strategy(None, [], lambda c: (None, None, None), None, predictor="tangent")
+
+
+def _toy_model():
+    """x' = -x + (delta, kappa_rear, 0, 0, 0, 0) on the exploration's six states except v_x' = 0 (the speed
+    stays the initial one), refusing |kappa_rear| > 1 as the FMU refuses a slip outside its range."""
+    from harness.pronto.model import ModelEvaluationError, VectorizedModel
+
+    def check(U):
+        if np.abs(U[:, 1]).max() > 1.0:
+            raise ModelEvaluationError(f"known kappa_rear = {np.abs(U[:, 1]).max():.3g} is outside its range [-1, 1]")
+
+    def f(X, U):
+        check(U)
+        out = -X.copy()
+        out[:, :2] += U
+        out[:, 3] = 0.0
+        return out
+
+    def jac(X, U):
+        check(U)
+        J = np.zeros((len(X), 6, 8))
+        J[:, :, :6] = -np.eye(6)
+        J[:, 3, 3] = 0.0
+        J[:, 0, 6] = J[:, 1, 7] = 1.0
+        return J
+    return VectorizedModel(6, 2, f, jac, input_names=("delta", "kappa_rear"))
+
+
+def _toy_curve(v: float, kappa: float) -> DesiredCurve:
+    """The toy's equilibrium at slip `kappa`, timed at constant speed v over the station grid S."""
+    xd = np.zeros((N + 1, 6))
+    xd[:, 1] = kappa
+    xd[:, 3] = v
+    ud = np.zeros((N + 1, 3))
+    ud[:, 2] = kappa
+    return DesiredCurve(f"v{v:g}", S / v, xd, ud, S.copy(), xd[0].copy(), None, {"v": np.full(N + 1, v)})
+
+
+def _toy_run(kappas, predictor):
+    from harness.pronto.regulator import RegulatorWeights
+    from harness.pronto.solver import ProntoOptions
+    curves = [_toy_curve(v, k) for v, k in zip((10.0, 11.0, 12.0), kappas)]
+    return exploration_strategy(_toy_model(), curves, lambda c: (np.eye(6), 0.01 * np.eye(2), np.eye(6)),
+                                RegulatorWeights(np.eye(6), np.eye(2)), ProntoOptions(tol=1e-12, max_iter=20),
+                                predictor=predictor)
+
+
+def test_exploration_strategy_starts_from_the_secant_prediction():
+    """Optima linear in the speed (the toy's equilibria at slips 0.1, 0.3, 0.5): the secant start is the
+    third optimum itself (no iteration needed); the last optimum as start needs iterations."""
+    sec, plain = _toy_run((0.1, 0.3, 0.5), "secant"), _toy_run((0.1, 0.3, 0.5), "none")
+    assert [s.start for s in sec] == ["desired curve", "last optimum", "secant predictor (ratio 1)"]
+    assert plain[2].start == "last optimum"
+    assert all(s.result.converged for s in sec + plain)
+    assert sec[2].result.iterations == 0 < plain[2].result.iterations
+    np.testing.assert_allclose(sec[2].result.traj.U[:, 1], 0.5, atol=1e-9)
+
+
+def test_a_refused_secant_prediction_falls_back_to_the_last_optimum():
+    """Slips 0.1, 0.8, 0.95: the secant extrapolates the slip to 1.5, beyond the model's range; the
+    model refuses the predicted curve and the step starts from the last optimum instead, and converges."""
+    steps = _toy_run((0.1, 0.8, 0.95), "secant")
+    assert len(steps) == 3 and all(s.result.converged for s in steps)
+    assert steps[2].start.startswith("last optimum (the secant predictor's curve was refused")
+    assert "outside its range" in steps[2].start
+    np.testing.assert_allclose(steps[2].result.traj.U[:, 1], 0.95, atol=1e-6)
