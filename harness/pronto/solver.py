@@ -28,7 +28,6 @@ from .search_direction import (
 from .steihaug import TRUST_REGION, TrOptions, TrState, tr_step
 from .trust_region import REGULARIZED, LmOptions, LmState, lm_step
 
-
 TRIAL_FEEDBACKS = ("lq", "regulator")
 
 
