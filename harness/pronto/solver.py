@@ -1,6 +1,8 @@
 """Algorithm 2, the projection operator Newton method:
 for i = 0, 1, ...: design K about xi_i; zeta_i = argmin Dg.zeta + 1/2 D2g(zeta, zeta);
 gamma_i by Armijo backtracking; xi_{i+1} = P(xi_i + gamma_i zeta_i); stop when -Dg.zeta < tol.
+The trial curves of the exact Newton and Levenberg-Marquardt steps are projected with the LQ problem's own
+feedback by default (ProntoOptions.trial_feedback; K is used for the second-order model's costate).
 """
 from __future__ import annotations
 
