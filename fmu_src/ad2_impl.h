@@ -366,10 +366,8 @@ static inline AD2_T AD2_F(solve_linear_system)(int n, AD2_T A[5][5], AD2_T rhs[5
     for (int p = 0, q0 = 0; p < w; p++)
         for (int q = p; q < w; q++, q0++) pair[p][q] = pair[q][p] = q0;
     /* right-hand sides by rows of A: r1[i][g] first derivatives (g < w), r2[i][pair] second ones */
-    double r1[5][AD2_W], r2[5][AD2_WH];
+    double r1[5][AD2_W] = {{0.0}}, r2[5][AD2_WH] = {{0.0}};
     for (int i = 0; i < n; i++) {
-        for (int g = 0; g < w; g++) r1[i][g] = 0.0;
-        for (int q = 0; q < np; q++) r2[i][q] = 0.0;
         const double *e = rhs[i].s;
         const int o = (int)e[AD2_LO] - lo, m = (int)e[AD2_HI] - (int)e[AD2_LO];
         for (int p = 0; p < m; p++) {
