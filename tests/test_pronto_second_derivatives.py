@@ -151,3 +151,23 @@ def test_first_order_kernel_through_the_vector_entry_equals_directional_derivati
         assert np.abs(Fa - Fb).max() < 1e-13 * np.abs(Fb).max()
     finally:
         model.close()
+
+
+@needs_fmu
+def test_a_second_order_method_announced_up_front_gets_its_first_linearization_through_the_stages():
+    """After expect_second_derivatives (PRONTO calls it before its iterations) the first linearize already
+    keeps the stage derivatives, and the weighted Hessians at its points equal a fresh evaluation."""
+    from harness.pronto.fmi_model import FmiModel
+    params = resolve_car("sports").parameters
+    model = FmiModel(parameters=params, inputs=("delta", "kappa_rear"))
+    plain = FmiModel(parameters=params, inputs=("delta", "kappa_rear"), reuse_stage_derivatives=False)
+    try:
+        h, X, U, lam = _grid(np.random.default_rng(17), 6)
+        U = U[:, :2]
+        model.expect_second_derivatives()
+        model.linearize(h, X, U)
+        assert model._stages is not None
+        assert np.array_equal(model.weighted_hessians(h, X, U, lam), plain.weighted_hessians(h, X, U, lam))
+    finally:
+        model.close()
+        plain.close()
