@@ -45,6 +45,7 @@ from harness.exploration_report import plot_chicane, plot_track, plot_track_over
 from harness.fmi import STATE_NAMES
 from harness.manoeuvres import TRACK_LAST_RADIUS, constant_speed, handling_track_path
 from harness.presets import resolve_car
+from harness.pronto.barrier import vehicle_constraints
 from harness.pronto.fmi_model import FmiModel
 from harness.pronto.regulator import RegulatorWeights
 from harness.pronto.solver import IterationRecord, ProntoOptions
@@ -65,6 +66,17 @@ CHICANE_R = {"delta": 1e-3, "kappa_driven": 1e-2, "kappa_undriven": 1.0}
 TRACK_Q = np.diag([1.0, 1.0, 0.01, 1.0, 0.01, 0.01])
 TRACK_R = {"delta": 1.0, "kappa_driven": 0.01, "kappa_undriven": 1.0}
 DEFAULT_INPUTS = {"chicane": "all", "track": "driven"}
+# PRONTO in the studies: Levenberg-Marquardt steps where the second-order model is indefinite (the better
+# of them and the first-order direction), the FMU's limits kept by the barrier method; at the tire limit
+# the fallback "best" without constraints stalls at the iteration cap (docs/pronto.md)
+STUDY_FALLBACK = "lm-best"
+
+
+def study_options(tol: float = 1e-7, max_iter: int = 40, fallback: str = STUDY_FALLBACK,
+                  constraints: bool = True) -> ProntoOptions:
+    """PRONTO's options of the exploration studies (and of `explore`'s defaults)."""
+    return ProntoOptions(tol=tol, max_iter=max_iter, fallback=fallback,
+                         constraints=vehicle_constraints if constraints else None)
 DEFAULT_START_STATION = 200.0   # m, on the built-in circuits' main straight
 
 
@@ -88,7 +100,7 @@ class ChicaneStudy:
     percents: Sequence[int] = (50, 60, 70, 80, 90, 100)
     references: str | Path | None = None        # default: the reference folder
     inputs: str | None = None                   # "driven" or "all" (default DEFAULT_INPUTS["chicane"])
-    options: ProntoOptions = field(default_factory=lambda: ProntoOptions(tol=1e-7, max_iter=40))
+    options: ProntoOptions = field(default_factory=study_options)
     plot: bool = True
 
 
@@ -111,7 +123,7 @@ class TrackStudy:
     half_width: float = 0.9                     # m, the car's half width for the track limits
     variants: Sequence[str] = ("lt_car", "bicycle")
     inputs: str | None = None                   # default DEFAULT_INPUTS["track"]
-    options: ProntoOptions = field(default_factory=lambda: ProntoOptions(tol=1e-7, max_iter=40))
+    options: ProntoOptions = field(default_factory=study_options)
     plot: bool = True
 
 

@@ -201,3 +201,24 @@ def test_explore_command_writes_its_outputs(tmp_path):
     assert (out / "fig7_track.png").stat().st_size > 10_000 and (out / "report.html").is_file()
     sec = report_section(out)
     assert "track_21" in sec.html and sec.images
+
+
+def test_explore_defaults_are_the_studies_lm_best_with_the_fmu_limits():
+    """`explore` parses to the studies' PRONTO options: the LM fallback ("lm-best") and the barrier
+    constraints on (--no-constraints turns them off); its fallback choices are the library's."""
+    from harness.cli import build_parser
+    from harness.exploration_studies import STUDY_FALLBACK, ChicaneStudy, TrackStudy, study_options
+    from harness.pronto.barrier import vehicle_constraints
+    from harness.pronto.search_direction import FALLBACKS
+    parser = build_parser()
+    args = parser.parse_args(["explore", "track", "--out", "o"])
+    assert args.fallback == STUDY_FALLBACK and args.constraints is True
+    opts = study_options(args.tol, args.max_iter, args.fallback, args.constraints)
+    assert opts.fallback == "lm-best" and opts.constraints is vehicle_constraints
+    for study in (ChicaneStudy(), TrackStudy()):
+        assert study.options.fallback == STUDY_FALLBACK and study.options.constraints is vehicle_constraints
+    off = parser.parse_args(["explore", "chicane", "--out", "o", "--no-constraints", "--fallback", "best"])
+    assert study_options(off.tol, off.max_iter, off.fallback, off.constraints).constraints is None
+    explore = next(a for a in parser._subparsers._group_actions[0].choices["explore"]._actions
+                   if "--fallback" in a.option_strings)
+    assert set(explore.choices) == set(FALLBACKS)

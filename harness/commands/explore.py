@@ -9,6 +9,8 @@ import time
 
 from harness.commands.common import FMU_HELP, output_dir
 
+FALLBACK_CHOICES = ("first-order", "stagewise", "shift", "best", "lm", "lm-best", "tr", "tr-best")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("explore", help="PRONTO trajectory exploration: chicane (Alg. 4) or circuit (Alg. 5)")
@@ -58,13 +60,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="controlled inputs: steering and the driven axle's slip (the paper; track default), or "
                         "all three (chicane default: the reference brakes on both axles, and the sports cars' "
                         "rear tires alone brake at most about 4.1 m/s^2)")
-    p.add_argument("--fallback", choices=("best", "first-order", "stagewise", "shift", "lm", "lm-best"), default="best",
-                   help="where the second-order LQ problem is not positive definite: the better of the stagewise "
-                        "and the first-order direction (best, default), the first-order direction, second-order "
-                        "with first-order stages where needed, or inertia-corrected Newton")
-    p.add_argument("--constraints", action="store_true",
+    # (literals: the parser is built without importing numpy; tests hold them to the library's FALLBACKS and
+    # STUDY_FALLBACK)
+    p.add_argument("--fallback", choices=FALLBACK_CHOICES, default="lm-best",
+                   help="where the second-order LQ problem is not positive definite: Levenberg-Marquardt steps or the "
+                        "first-order direction, whichever is better (lm-best, default), LM steps alone (lm), "
+                        "trust-region steps (tr, tr-best), the better of the stagewise and the first-order "
+                        "direction (best), the first-order direction, or second-order with first-order or shifted "
+                        "stages (docs/pronto.md)")
+    p.add_argument("--constraints", action=argparse.BooleanOptionalAction, default=True,
                    help="keep every trajectory within the FMU's limits (|kappa| <= 1, the steering limit, the minimum "
-                        "speeds) by PRONTO's barrier method (harness.pronto.barrier.vehicle_constraints; default off)")
+                        "speeds) by PRONTO's barrier method (harness.pronto.barrier.vehicle_constraints; default on)")
     p.add_argument("--tol", type=float, default=1e-7, help="stop when -Dg.zeta < tol (default 1e-7)")
     p.add_argument("--max-iter", type=int, default=40,
                    help="PRONTO iterations at most per continuation step (default 40)")
@@ -172,13 +178,16 @@ def _smoothing(text: str) -> float | str:
 
 def run(args: argparse.Namespace) -> int:
     from harness.exploration_report import report_section
-    from harness.exploration_studies import ChicaneStudy, TrackStudy, parse_speeds, run_chicane_study, run_track_study
-    from harness.pronto.solver import ProntoOptions
+    from harness.exploration_studies import (
+        ChicaneStudy,
+        TrackStudy,
+        parse_speeds,
+        run_chicane_study,
+        run_track_study,
+        study_options,
+    )
     from harness.report import Report
-    constraints = None
-    if args.constraints:
-        from harness.pronto.barrier import vehicle_constraints as constraints
-    options = ProntoOptions(tol=args.tol, max_iter=args.max_iter, fallback=args.fallback, constraints=constraints)
+    options = study_options(args.tol, args.max_iter, args.fallback, args.constraints)
     out = output_dir(args.out)
     counter = IterationCounter()
     print(_plan(args, out), flush=True)
