@@ -155,7 +155,9 @@ def _plan(args: argparse.Namespace, out) -> str:
         where = f"the centreline {args.centerline}" if args.centerline else f"the {args.track} circuit"
         what = (f"circuit study: PRONTO at the speeds {args.speeds} (first:last:step, m/s) on {where}, "
                 f"models {args.variants}")
-    what += f"; at most {args.max_iter} iterations per problem, counted below (their number is not known in advance)"
+    what += (f"; fallback {args.fallback}, " + ("the FMU's limits as barrier constraints" if args.constraints
+                                                else "no constraints")
+             + f"; at most {args.max_iter} iterations per problem, counted below (their number is not known in advance)")
     try:
         before = float(json.loads((out / "summary.json").read_text())["wall_seconds"])
     except (OSError, ValueError, KeyError, TypeError):
