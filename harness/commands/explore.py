@@ -80,7 +80,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 class IterationCounter:
     """One tqdm counter per continuation step: the number of PRONTO iterations is not known in advance,
-    so the bar counts them (no total) and shows the cost, -Dg.zeta, the step length and the direction."""
+    so the bar counts them (no total) and shows PRONTO's objective (the cost plus, with constraints, the log
+    barrier terms, which may make it negative), -Dg.zeta, the step length and the direction."""
 
     def __init__(self, enabled: bool = True) -> None:
         self._bar = None
@@ -95,7 +96,7 @@ class IterationCounter:
             self.close()
             self._key = (label, curve)
             self._bar = tqdm(desc=f"{label} {curve}", unit="it", leave=True)
-        self._bar.set_postfix(cost=f"{rec.cost:.4g}", dg=f"{rec.dg_zeta:.2e}", gamma=f"{rec.step:.2g}",
+        self._bar.set_postfix(objective=f"{rec.cost:.4g}", dg=f"{rec.dg_zeta:.2e}", gamma=f"{rec.step:.2g}",
                               dir=rec.direction[:5])
         self._bar.update(1)
 
