@@ -360,3 +360,15 @@ class _Task:
 
     def __call__(self, case):
         return self.fn(case)
+
+
+def test_more_parameters_than_one_call_of_the_vector_entry_point_takes(fmu_path, car, made):
+    """Seven parameters: the FMU's vector entry point takes at most 6 directions a call (docs/model.md), so
+    the kernel splits them; the result equals the central differences as for fewer parameters."""
+    names = ["b_y_front", "d_y_rear", "I_zz", "h", "m", "a", "c_y_rear"]
+    exact = respond(str(fmu_path), car, names, made, SIGNALS)
+    central = respond(str(fmu_path), car, names, made, SIGNALS, differences="central",
+                      parameter_derivatives="differences")
+    assert exact.failure is None, exact.failure
+    scale = np.max(np.abs(central.dy_dp), axis=0)
+    assert np.max(np.abs(exact.dy_dp - central.dy_dp) / scale) < 1e-6
