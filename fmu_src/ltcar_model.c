@@ -121,60 +121,22 @@ LTCAR_LIFTED_TIRE_COEFFICIENTS(ad2w)
 #undef LTCAR_LIFTED_TIRE_COEFFICIENTS
 
 /* Exact second derivatives: scalar = (value, gradient, Hessian) in up to AD2_N parameters */
-#define SCALAR ad2
-#define S(op) ad2_##op
-#define FN(name) name##_ad2
-#define VAL(x) ((x).s[AD2_V])
-#define TAN(x) ad2_largest_derivative(&(x)) /* in messages: the derivative that is not finite */
+#define AD2_KIND ad2
 #define EVALUATE ltcar_evaluate_second_order
-#include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation2
-/* the state derivatives alone when asked (p->derivatives_only): no outputs, and the extended mass matrix's
- * system solved on the values with its derivatives from the same factors (ad2.h) */
-#define DERIVATIVES_ONLY (p->derivatives_only)
-#define LINEAR_SOLVE(n, A, rhs, z) \
-    (DERIVATIVES_ONLY ? ad2_solve_linear_system((n), (A), (rhs), (z)) : FN(solve_linear_system)((n), (A), (rhs), (z)))
-#define TIRE_COEFFICIENTS tire_force_coefficients_lifted_ad2
-#include "ltcar_model_body.h"
-#undef TIRE_COEFFICIENTS
-#undef LINEAR_SOLVE
-#undef DERIVATIVES_ONLY
-#undef SCALAR
-#undef S
-#undef FN
-#undef VAL
-#undef TAN
+#include "ltcar_model_second_order.h"
+#undef AD2_KIND
 #undef EVALUATE
 #undef EVALUATION
-#include "ltcar_model_parameters_undef.h"
 
 /* The same over windowed second-order numbers (smaller, faster; results marked where they do not fit) */
-#define SCALAR ad2w
-#define S(op) ad2w_##op
-#define FN(name) name##_ad2w
-#define VAL(x) ((x).s[AD2_V])
-#define TAN(x) ad2w_largest_derivative(&(x))
+#define AD2_KIND ad2w
 #define EVALUATE ltcar_evaluate_second_order_windowed
-#include "ltcar_model_double_parameters.h"
 #define EVALUATION CarEvaluation2w
-/* the state derivatives alone when asked (p->derivatives_only): no outputs, and the extended mass matrix's
- * system solved on the values with its derivatives from the same factors (ad2.h) */
-#define DERIVATIVES_ONLY (p->derivatives_only)
-#define LINEAR_SOLVE(n, A, rhs, z) \
-    (DERIVATIVES_ONLY ? ad2w_solve_linear_system((n), (A), (rhs), (z)) : FN(solve_linear_system)((n), (A), (rhs), (z)))
-#define TIRE_COEFFICIENTS tire_force_coefficients_lifted_ad2w
-#include "ltcar_model_body.h"
-#undef TIRE_COEFFICIENTS
-#undef LINEAR_SOLVE
-#undef DERIVATIVES_ONLY
-#undef SCALAR
-#undef S
-#undef FN
-#undef VAL
-#undef TAN
+#include "ltcar_model_second_order.h"
+#undef AD2_KIND
 #undef EVALUATE
 #undef EVALUATION
-#include "ltcar_model_parameters_undef.h"
 
 /* Vector forward mode (adv.h): ADV_N directions at once, the parameters differentiable too */
 #define SCALAR adv

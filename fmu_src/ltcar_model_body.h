@@ -1,11 +1,14 @@
 /* The LT-CAR model equations, written once for a generic scalar type.
  *
- * ltcar_model.c includes this file twice: with SCALAR = ad (value and
- * tangent, for exact directional derivatives) and with SCALAR = double (values
- * only, the fast path of Co-Simulation and Model Exchange derivatives). S(op)
- * names the scalar operation (ad_op or re_op), FN(name) gives each copy of a
- * function its own name, VAL(x) is the value of x, TAN(x) its tangent (0 in
- * the values-only copy).
+ * ltcar_model.c includes this file once per scalar type: SCALAR = ad (value and
+ * tangent, for exact directional derivatives), double (values only, the fast
+ * path of Co-Simulation and Model Exchange derivatives), the second-order kinds
+ * ad2 and ad2w (ltcar_model_second_order.h), adv (several tangents, parameters
+ * differentiable), and ad2t for the tire functions alone (LTCAR_TIRES_ONLY).
+ * S(op) names the scalar operation (ad_op, re_op, ...), FN(name) gives each copy
+ * of a function its own name, VAL(x) is the value of x, TAN(x) its tangent (0 in
+ * the values-only copy). A copy may replace two parts: LINEAR_SOLVE (the system
+ * of (12)) and TIRE_COEFFICIENTS (a tire's mu_x, mu_y).
  *
  * Frames (paper, Section II): body frame at the rear contact point, axes
  * forward-right-down; spatial frame north-east-down. Positive yaw rate,
