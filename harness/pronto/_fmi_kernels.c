@@ -613,6 +613,18 @@ int pk_simulate(const pk_ctx *c, int n, const double *h, const double *U, double
     return 0;
 }
 
+/* The projection's input (19) at one grid point: u = mu + K (alpha - x), K (nu, nx) row major, clipped to
+ * [ulo, uhi] where they are given (non-NULL) */
+static void feedback_input(int nx, int nu, const double *mu, const double *K, const double *alpha, const double *x,
+                           const double *ulo, const double *uhi, double *u)
+{
+    for (int i = 0; i < nu; i++) {
+        double s = mu[i];
+        for (int j = 0; j < nx; j++) s += K[i * nx + j] * (alpha[j] - x[j]);
+        u[i] = ulo ? fmin(fmax(s, ulo[i]), uhi[i]) : s;
+    }
+}
+
 /* Projection (19): x_{k+1} = F(x_k, u_k), u_k = mu_k + K_k (alpha_k - x_k),
  * x_0 given in X[0]. K is (n, nu, nx) row major. Fills X[1..n], U[0..n-1]. */
 int pk_project(const pk_ctx *c, int n, const double *h, const double *alpha, const double *mu,
@@ -623,11 +635,7 @@ int pk_project(const pk_ctx *c, int n, const double *h, const double *alpha, con
     for (int k = 0; k < n; k++) {
         const double *x = X + k * nx, *a = alpha + k * nx, *Kk = K + (size_t)k * nu * nx;
         double *u = U + k * nu;
-        for (int i = 0; i < nu; i++) {
-            double s = mu[k * nu + i];
-            for (int j = 0; j < nx; j++) s += Kk[i * nx + j] * (a[j] - x[j]);
-            u[i] = s;
-        }
+        feedback_input(nx, nu, mu + k * nu, Kk, a, x, NULL, NULL, u);
         if (!finite_all(u, nu)) return 1 + k;
         if (rk4_step(c, x, u, h[k], X + (k + 1) * nx, xs, ks)) return 1 + k;
     }
@@ -853,11 +861,7 @@ int pk_project_constrained(const pk_ctx *c, int n, const double *h, const double
     for (int k = 0; k < n; k++) {
         const double *x = X + k * nx, *a = alpha + k * nx, *Kk = K + (size_t)k * nu * nx;
         double *u = U + k * nu;
-        for (int i = 0; i < nu; i++) {
-            double s = mu[k * nu + i];
-            for (int j = 0; j < nx; j++) s += Kk[i * nx + j] * (a[j] - x[j]);
-            u[i] = fmin(fmax(s, ulo[i]), uhi[i]);
-        }
+        feedback_input(nx, nu, mu + k * nu, Kk, a, x, ulo, uhi, u);
         if (!finite_all(u, nu)) return 1 + k;
         for (int s = 0; s < 4; s++) {
             for (int i = 0; i < nx; i++) xs[i] = x[i] + (s ? frac[s] * h[k] * ks[(s - 1) * nx + i] : 0.0);

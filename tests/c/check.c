@@ -1,6 +1,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "check.h"
 
+#include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -64,6 +65,19 @@ void model_vrs(const ModelDescription *md, fmi2ValueReference known[9], fmi2Valu
     static const char *const ders[6] = {"der(x)", "der(y)", "der(psi)", "der(v_x)", "der(v_y)", "der(psi_dot)"};
     for (int i = 0; i < 9; i++) known[i] = md_vr(md, names[i]);
     for (int i = 0; i < 6; i++) der[i] = md_vr(md, ders[i]);
+}
+
+int open_extension(int argc, char **argv, ModelDescription *md, Fmu *fmu, const char *name, void **symbol)
+{
+    *symbol = NULL;
+    if (argc < 3) {
+        fprintf(stderr, "usage: %s LIB.so modelDescription.xml\n", argv[0]);
+        return 2;
+    }
+    if (md_read(argv[2], md) != 0 || fmu_load(argv[1], fmu) != 0) return 2;
+    *symbol = dlsym(fmu->handle, name);
+    check(*symbol != NULL, "the FMU exports %s", name);
+    return 0;
 }
 
 void random_model_seeds(Rng *r, double *s, int k)

@@ -40,6 +40,9 @@ void random_model_seeds(Rng *r, double *s, int k);
 /* The value references of the model's 6 states and 3 inputs (in random_model_point's order) and of the
  * 6 state derivatives. */
 void model_vrs(const ModelDescription *md, fmi2ValueReference known[9], fmi2ValueReference der[6]);
+/* A test of an LT-CAR extension, run as PROGRAM LIB.so modelDescription.xml: reads the description, loads the
+ * binary and looks up the export `name` (checked: *symbol NULL if missing). 2 on bad usage or a failed load. */
+int open_extension(int argc, char **argv, ModelDescription *md, Fmu *fmu, const char *name, void **symbol);
 
 double wall_seconds(void);
 int all_finite(const double *x, size_t n);

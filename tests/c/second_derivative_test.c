@@ -16,7 +16,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <dlfcn.h>
 
 #include "check.h"
 #include "importer.h"
@@ -282,14 +281,11 @@ static void test_refusals(T *t)
 
 int main(int argc, char **argv)
 {
-    if (argc < 3) {
-        fprintf(stderr, "usage: %s LIB.so modelDescription.xml\n", argv[0]);
-        return 2;
-    }
     T *t = calloc(1, sizeof *t);
-    if (!t || md_read(argv[2], &t->md) != 0 || fmu_load(argv[1], &t->fmu) != 0) { free(t); return 2; }
-    void *sym = dlsym(t->fmu.handle, "ltcar_fmi2GetSecondDirectionalDerivative");
-    if (!check(sym != NULL, "the FMU exports ltcar_fmi2GetSecondDirectionalDerivative")) return check_summary();
+    void *sym = NULL;
+    const int opened = t ? open_extension(argc, argv, &t->md, &t->fmu, "ltcar_fmi2GetSecondDirectionalDerivative", &sym) : 2;
+    if (opened) { free(t); return opened; }
+    if (!sym) return check_summary();
     memcpy(&t->second, &sym, sizeof sym);
     model_vrs(&t->md, t->known, t->der);
     t->load_front = md_vr(&t->md, "load_front");

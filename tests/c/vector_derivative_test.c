@@ -18,7 +18,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <dlfcn.h>
 
 #include "check.h"
 #include "importer.h"
@@ -296,14 +295,11 @@ static void test_refusals(T *t)
 
 int main(int argc, char **argv)
 {
-    if (argc < 3) {
-        fprintf(stderr, "usage: %s LIB.so modelDescription.xml\n", argv[0]);
-        return 2;
-    }
     T *t = calloc(1, sizeof *t);
-    if (!t || md_read(argv[2], &t->md) != 0 || fmu_load(argv[1], &t->fmu) != 0) { free(t); return 2; }
-    void *sym = dlsym(t->fmu.handle, "ltcar_fmi2GetVectorDirectionalDerivative");
-    if (!check(sym != NULL, "the FMU exports ltcar_fmi2GetVectorDirectionalDerivative")) return check_summary();
+    void *sym = NULL;
+    const int opened = t ? open_extension(argc, argv, &t->md, &t->fmu, "ltcar_fmi2GetVectorDirectionalDerivative", &sym) : 2;
+    if (opened) { free(t); return opened; }
+    if (!sym) return check_summary();
     memcpy(&t->vector, &sym, sizeof sym);
     model_vrs(&t->md, t->known, t->unknown);   /* the unknowns: the state derivatives, then the outputs */
     for (int i = 0; i < NOUT; i++) t->unknown[NX + i] = md_vr(&t->md, OUTPUTS[i]);
