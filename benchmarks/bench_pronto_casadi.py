@@ -254,7 +254,7 @@ class Profile:
 
 
 def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profile,
-                              reps: int = 3) -> tuple[float, float, str]:
+                              reps: int = 3) -> tuple[float, float, float, str]:
     """The time PRONTO's run spent on second derivatives. Where FmiModel linearizes through the FMU's
     second-order entry point (keeping f'' for weighted_hessians), a linearization includes them: its extra
     time over the first-order kernel's, measured here at the final trajectory (best of reps), is counted
@@ -262,11 +262,12 @@ def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profil
     weighted_hessians. The first-order kernel takes the FMU's vector entry point where it has one (all
     columns of a stage in one or two calls: the cheapest first derivatives the FMU offers), so the extra
     is what the second derivatives add, not what a slower first-order path would cost. Second figure: the
-    same against a first-order kernel of one fmi2GetDirectionalDerivative per column (any ME FMU's path)."""
+    same against a first-order kernel of one fmi2GetDirectionalDerivative per column (any ME FMU's path).
+    Third figure: the linearizations' extra alone (what the share would be with a free contraction)."""
     n = len(h)
     t_wh = prof.seconds["weighted_hessians"]
     if not model._stage_size:
-        return t_wh, t_wh, "inside weighted_hessians"
+        return t_wh, t_wh, 0.0, "inside weighted_hessians"
 
     def best(fn) -> float:
         out = []
@@ -289,7 +290,7 @@ def second_derivative_seconds(model: FmiModel, h, traj: Trajectory, prof: Profil
     extra = max(0.0, t_fused - t_plain)
     extra_columns = max(0.0, t_fused - t_columns)
     # (the second figure: against a first-order kernel of fmi2GetDirectionalDerivative column by column)
-    return t_wh + prof.fused * extra, t_wh + prof.fused * extra_columns, (
+    return t_wh + prof.fused * extra, t_wh + prof.fused * extra_columns, prof.fused * extra, (
         f"weighted_hessians {t_wh:.3f} s in {prof.calls['weighted_hessians']} calls + {prof.fused} second-order "
         f"linearizations x {1e3 * extra:.1f} ms, the second-order linearization's {1e3 * t_fused:.1f} ms less the "
         f"first-order kernel's {1e3 * t_plain:.1f} ms; against column-by-column fmi2GetDirectionalDerivative "
@@ -368,7 +369,7 @@ def run_problem(which: str, args) -> dict:
         t0 = time.perf_counter()
         res = pronto(model, cost, curve.x0, xi0, reg, opts)
         t_pronto = time.perf_counter() - t0
-    d2_seconds, d2_columns, d2_how = second_derivative_seconds(model, cost.h, res.traj, prof)
+    d2_seconds, d2_columns, d2_linearizations, d2_how = second_derivative_seconds(model, cost.h, res.traj, prof)
     u_lo, u_hi = model.bounds[0][6:], model.bounds[1][6:]
     Xi, Ui, J_ipopt, t_build, t_ipopt, it_ipopt, status = solve_ipopt(f, cost, curve.x0, xi0, args.tol, u_lo, u_hi)
     # IPOPT's optimum evaluated with the same discrete cost and checked against the FMU's RK4 map
@@ -405,7 +406,8 @@ def run_problem(which: str, args) -> dict:
           f"IPOPT/PRONTO {t_ipopt / t_pronto:.2f}x; iterations PRONTO {res.iterations} / IPOPT {it_ipopt}; "
           f"cost ratio PRONTO/IPOPT {res.cost / g_ipopt:.6f}; second derivatives {100 * share:.1f} % of "
           f"PRONTO's time ({d2_seconds:.3f} s: {d2_how}); against the column-by-column first-order kernel "
-          f"{100 * share_columns:.1f} %", flush=True)
+          f"{100 * share_columns:.1f} %; the second-order linearizations' extra alone (weighted_hessians not "
+          f"counted) {100 * d2_linearizations / t_pronto:.1f} %", flush=True)
     return row
 
 
