@@ -145,7 +145,9 @@ class CoSimulator:
         try:
             self._instance.initialize(values, starts, start_time=t0, stop_time=t_stop)
         except FmuError as exc:
-            raise FmuError(f"{self.fmu.path}: initializing the co-simulation: {self._logger.last_error()}") from exc
+            # the FMU's own message where it logged one, else the harness's check (e.g. a start value out of range)
+            detail = self._logger.last_error() if self._logger.errors() else str(exc)
+            raise FmuError(f"{self.fmu.path}: initializing the co-simulation: {detail}") from exc
 
     # -- per-step primitives (direct FMI calls on preallocated buffers)
     def _set_inputs(self, u0: float, u1: float, u2: float) -> None:

@@ -325,8 +325,10 @@ def write_outputs(run: ValidationRun, out: str | Path, report=None) -> tuple[Pat
     return out / "metrics.csv", out / "report.html"
 
 
-def print_summary(run: ValidationRun, file=sys.stdout) -> None:
-    """The per-run lines (unless they were printed as the runs finished) and a count of the verdicts."""
+def print_summary(run: ValidationRun, file=None) -> None:
+    """The per-run lines (unless they were printed as the runs finished) and a count of the verdicts
+    (file None: the standard output of the time of the call, not of the import)."""
+    file = sys.stdout if file is None else file
     if not run.echoed:
         for c in run.comparisons:
             print(summary_line(c), file=file)

@@ -253,3 +253,11 @@ def test_a_reader_closing_the_output_early_does_not_cost_the_results(tmp_path):
     assert proc.wait(timeout=120) == 0, err
     assert "Traceback" not in err and "BrokenPipe" not in err, err
     assert out.exists() and len(out.read_text().splitlines()) > 100
+
+
+@pytest.mark.parametrize("option,value", [("--kappa-rear", "1.5"), ("--kappa-front", "-1.2")])
+def test_simulate_names_an_input_outside_its_range(capsys, option, value):
+    """The harness's own range check of a start value reaches the user (not 'the FMU logged no message')."""
+    code, err = run_main(capsys, "simulate", option, value, "--stop", "1")
+    name = option[2:].replace("-", "_")
+    assert_one_line_error(code, err, f"start value {name} = {float(value)!r} is outside its range [-1, 1]")

@@ -288,7 +288,8 @@ def test_cli_bad_input_exits_with_a_message(tmp_path, capsys):
     assert "parameter m = -1 is invalid" in capsys.readouterr().err
     bad.write_text(json.dumps({"parameters": dict(params, m=1480.0, m_typo=1.0)}))
     assert main(["manifold", "--car", str(bad), "--out", str(tmp_path)]) == 2
-    assert "unknown parameter 'm_typo'" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "unknown parameter 'm_typo'" in err and str(bad) in err
     assert main(["manifold", "--car", "sports", "--sweep", "mass=1", "--out", str(tmp_path)]) == 2
     assert "unknown sweep parameter 'mass'" in capsys.readouterr().err
 

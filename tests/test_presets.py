@@ -126,3 +126,39 @@ def test_bad_parameter_file_names_file_and_field(tmp_path, content, fragment):
     with pytest.raises(ValueError) as info:
         load_parameter_file(path)
     assert str(path) in str(info.value) and fragment in str(info.value)
+
+
+def test_car_file_names_unknown_and_missing_parameters(tmp_path):
+    """A user's car file: a misspelt name is refused with a hint, missing tire coefficients are refused
+    (not silently taken from some preset), and "base" starts from a preset explicitly."""
+    from harness.presets import TIRE_PARAMETERS
+    body = {"m": 1100.0, "a": 1.0, "b": 1.5, "h": 0.5, "I_zz": 1500.0, "I_xz": 0.0, "g": 9.81}
+    path = tmp_path / "hatch.json"
+    path.write_text(json.dumps({"parameters": body}))
+    with pytest.raises(ValueError) as info:
+        load_parameter_file(path)
+    assert str(path) in str(info.value) and "missing tire coefficient(s) d_x_front" in str(info.value)
+    path.write_text(json.dumps({"base": "saloon", "driven_axle": "front", "parameters": {**body, "I_z": 1.0}}))
+    with pytest.raises(ValueError, match=r"unknown parameter 'I_z' \(did you mean 'I_zz'\?\)"):
+        load_parameter_file(path)
+    path.write_text(json.dumps({"base": "lorry", "parameters": body}))
+    with pytest.raises(ValueError, match="base 'lorry' is not a car preset"):
+        load_parameter_file(path)
+    path.write_text(json.dumps({"base": "saloon", "parameters": {**body, "d_y_front": 0.9}}))
+    car = load_parameter_file(path)
+    saloon = load_preset("saloon")
+    assert car.parameters["m"] == 1100.0 and car.parameters["d_y_front"] == 0.9
+    assert all(car.parameters[k] == saloon.parameters[k] for k in TIRE_PARAMETERS if k != "d_y_front")
+    assert car.driven_axle == saloon.driven_axle
+    full = {**saloon.parameters, **body}
+    path.write_text(json.dumps({"driven_axle": "front", "parameters": full}))
+    assert load_parameter_file(path).parameters == full
+
+
+def test_model_parameters_are_the_fmus(fmu_path):
+    """presets' list of names is the model description's parameters (the car file's vocabulary)."""
+    from harness.fmi import LoadedFmu
+    from harness.presets import MODEL_PARAMETERS, SETTINGS
+    with LoadedFmu.load(fmu_path) as fmu:
+        names = [v.name for v in fmu.model_description.modelVariables if v.causality == "parameter"]
+    assert sorted(names) == sorted(MODEL_PARAMETERS + SETTINGS)

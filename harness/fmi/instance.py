@@ -80,7 +80,7 @@ class FmuInstance:
         continuous-time mode. Raises FmuError with the FMU's message if a call fails."""
         if parameters is not None and not isinstance(parameters, ParameterSet):
             parameters = ParameterSet.from_mapping(self.fmu, parameters)
-        starts = ParameterSet.from_mapping(self.fmu, dict(start_values or {}))
+        starts = ParameterSet.from_mapping(self.fmu, dict(start_values or {}), what="start value")
         f = self.fmu_object
         try:
             f.setupExperiment(startTime=float(start_time), stopTime=None if stop_time is None else float(stop_time))

@@ -24,7 +24,8 @@ class ParameterSet:
     integers: dict[int, int] = field(default_factory=dict)
 
     @classmethod
-    def from_mapping(cls, fmu: LoadedFmu, values: Mapping[str, Value]) -> "ParameterSet":
+    def from_mapping(cls, fmu: LoadedFmu, values: Mapping[str, Value], what: str = "parameter") -> "ParameterSet":
+        """what names the values in messages ("parameter", "start value")."""
         reals: dict[int, float] = {}
         integers: dict[int, int] = {}
         for name, value in values.items():
@@ -35,17 +36,17 @@ class ParameterSet:
                 number = _whole_number(fmu, name, value)
             elif kind == "Real":
                 if isinstance(value, (str, bool)) or not isinstance(value, (int, float)):
-                    raise FmuError(f"parameter {name} = {value!r}: expected a number")
+                    raise FmuError(f"{what} {name} = {value!r}: expected a number")
                 number = float(value)
             else:
                 raise FmuError(f"{fmu.path}: parameter {name} is of type {kind}, which the harness does not set")
             if not math.isfinite(number):
-                raise FmuError(f"parameter {name} = {value!r} is not a finite number")
+                raise FmuError(f"{what} {name} = {value!r} is not a finite number")
             lo, hi = fmu.value_range(name)
             if not lo <= number <= hi:
                 unit = fmu.unit(name)
-                raise FmuError(f"parameter {name} = {value!r} is outside its range [{lo:g}, {hi:g}]"
-                               + (f" {unit}" if unit else "") + " (from the FMU's model description)")
+                raise FmuError(f"{what} {name} = {value!r} is outside its range [{lo:g}, {hi:g}]"
+                               + (f" {unit}" if unit and unit != "1" else "") + " (from the FMU's model description)")
             if kind == "Real":
                 reals[fmu.vr[name]] = number
             else:
