@@ -109,6 +109,12 @@ def run_manifold_study(study: ManifoldStudy, executor: SliceExecutor | None = No
     """Checks every car's parameters through the FMU, then traces all slices through the executor."""
     from harness.equilibrium import make_evaluator
     cars = {name: resolve_car(name) for name in study.cars}
+    by_label: dict[str, str] = {}
+    for name, car in cars.items():   # results, plots and CSV rows are labelled by the car's name
+        if car.name in by_label:
+            raise ValueError(f"cars {by_label[car.name]!r} and {name!r} are both named {car.name!r} (a car file is "
+                             "named after its file name): rename one so that their results can be told apart")
+        by_label[car.name] = name
     for name, car in cars.items():   # let the FMU check every parameter set before any work is spread out
         try:
             make_evaluator(car.parameters, fmu=study.fmu, loss_function_form=study.loss_function_form).close()

@@ -32,8 +32,6 @@ from harness.fmi import FmuError, LoadedFmu, default_fmu_path, fmu_file_hash
 from harness.metrics import Comparison, compare, failed_comparison, metrics_csv, summary_line
 from harness.presets import CarPreset, resolve_car
 
-DEFAULT_CAR = "bmw320i"
-
 
 @dataclass
 class ValidationRun:
@@ -56,8 +54,12 @@ class ValidationRun:
 
 def car_for(case: Case, override: str | None = None) -> CarPreset:
     """The LT-CAR parameters of a case: `override` (a preset name or file), else the case's thresholds.json
-    "car", which for a documented manoeuvre must be the car it was generated with (harness.case_manoeuvre)."""
-    name = override or case.thresholds.car or DEFAULT_CAR
+    "car", which for a documented manoeuvre must be the car it was generated with (harness.case_manoeuvre).
+    A case that names no car (a user's imported trace, say) needs `override`: no silent default car."""
+    name = override or case.thresholds.car
+    if not name:
+        raise ValueError(f"case {case.name} names no car (no 'car' in its thresholds.json): give --car with a "
+                         "preset name or your car's parameter file (README, 'Your car')")
     try:
         preset = resolve_car(name)
     except ValueError as exc:

@@ -30,12 +30,11 @@ def test_parsing_imports_no_heavy_module():
 
 
 def test_library_constants_repeated_in_the_commands_agree():
-    from harness import cosim, crosscheck, manifold, manoeuvres, tire_fit, validation
+    from harness import cosim, crosscheck, manifold, manoeuvres, tire_fit
     from harness.commands import common, fit_tires, reference, simulate
     from harness.commands import manifold as manifold_cmd
     from harness.fmi import INPUT_NAMES, STATE_NAMES
     assert common.DEFAULT_STEP == cosim.DEFAULT_STEP and common.MODES == crosscheck.MODES
-    assert common.DEFAULT_CAR == validation.DEFAULT_CAR
     assert manifold_cmd.SPECIAL_SWEEP_KEYS == manifold.SPECIAL_SWEEP_KEYS
     assert fit_tires.FITTED_DIR == tire_fit.FITTED_DIR and fit_tires.PRESET_NAME == tire_fit.PRESET_NAME
     assert reference.CASE_NAMES == manoeuvres.CASE_NAMES and reference.REFERENCE_DIR == crosscheck.REFERENCE_DIR
@@ -198,3 +197,15 @@ def test_junit_xml_a_run_that_stopped_early_fails(synthetic, tmp_path):
     stopped = [c for c in root.iter("testcase") if c.get("name") == "time_not_simulated"]
     assert len(stopped) == 2 and all(c.find("failure") is not None for c in stopped)
     assert all("v_min" in c.find("failure").get("message") for c in stopped)
+
+
+def test_car_help_texts_name_every_preset():
+    from harness.cli import build_parser
+    from harness.presets import preset_names
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command" or a.__class__.__name__ == "_SubParsersAction")
+    for command in ("simulate", "manifold"):
+        text = sub.choices[command].format_help().replace("\n", " ")
+        text = " ".join(text.split())
+        for name in preset_names():
+            assert name in text, (command, name)

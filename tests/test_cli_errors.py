@@ -261,3 +261,17 @@ def test_simulate_names_an_input_outside_its_range(capsys, option, value):
     code, err = run_main(capsys, "simulate", option, value, "--stop", "1")
     name = option[2:].replace("-", "_")
     assert_one_line_error(code, err, f"start value {name} = {float(value)!r} is outside its range [-1, 1]")
+
+
+def test_validate_refuses_a_case_that_names_no_car(capsys, synthetic, tmp_path):
+    """A user's case without a 'car' is not run with some default car: --car is asked for."""
+    th = synthetic / "thresholds.json"
+    data = json.loads(th.read_text())
+    del data["car"]
+    th.write_text(json.dumps(data))
+    code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
+                         "--no-progress")
+    assert_one_line_error(code, err, f"case {SYNTHETIC} names no car", "--car")
+    code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
+                         "--no-progress", "--car", "adams")
+    assert code == 0, err

@@ -313,3 +313,17 @@ def test_cli_writes_csv_plots_and_summary(tmp_path):
         assert (out / name).stat().st_size > 1000, name
     text = (out / "summary.txt").read_text()
     assert "Maximum lateral acceleration" in text and "DOES NOT REPRODUCE" in text and "K_us" in text
+
+
+def test_two_car_files_of_one_name_are_refused(tmp_path, capsys):
+    """Results are labelled by the car's name (a file's stem): two files of one name would mix up."""
+    from harness.cli import main
+    params = {"driven_axle": "rear", "parameters": dict(resolve_car("sports").parameters)}
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "hatch.json").write_text(json.dumps(params))
+    params["parameters"]["b"] = 1.2
+    (tmp_path / "b" / "hatch.json").write_text(json.dumps(params))
+    assert main(["manifold", "--car", str(tmp_path / "a" / "hatch.json"), str(tmp_path / "b" / "hatch.json"),
+                 "--speeds", "20", "--out", str(tmp_path / "out")]) == 2
+    assert "are both named 'hatch'" in capsys.readouterr().err

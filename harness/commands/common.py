@@ -11,7 +11,6 @@ import os
 import tempfile
 from pathlib import Path
 
-DEFAULT_CAR = "bmw320i"                    # harness.validation.DEFAULT_CAR
 DEFAULT_STEP = 0.01                        # harness.cosim.DEFAULT_STEP
 MODES = ("open_loop", "closed_loop")       # harness.crosscheck.MODES
 
@@ -66,8 +65,9 @@ def add_case_arguments(p: argparse.ArgumentParser) -> None:
                         "drives the FMU) (default: both)")
     p.add_argument("--step", type=positive_float, default=DEFAULT_STEP, metavar="SECONDS",
                    help="communication step of the co-simulation [s]")
-    p.add_argument("--car", default=None, help="LT-CAR parameters: preset name or JSON file (default: the case's "
-                                               f"thresholds.json 'car', else {DEFAULT_CAR})")
+    p.add_argument("--car", default=None, help="LT-CAR parameters: preset name or car file (README, 'Your car'; "
+                                               "default: the case's thresholds.json 'car'; required for a case "
+                                               "that names none)")
     p.add_argument("--reference-dir", default=None, metavar="DIR",
                    help="folder of the cases (default $LTCAR_REFERENCE_DIR, else reference_data/ here)")
 

@@ -18,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Traces slices of the equilibrium manifold (fixed v) from straight driving "
                                    "through the fold by predictor-corrector continuation on the FMU.")
     p.add_argument("--car", nargs="+", default=["saloon", "sports"],
-                   help="preset name(s) (saloon, sports, adams) or parameter file(s) (default: saloon sports)")
+                   help="preset name(s) (saloon, sports, adams, bmw320i, ford_escort, vw_vanagon) or car file(s) "
+                        "(README, 'Your car') (default: saloon sports)")
     p.add_argument("--speeds", nargs="+", type=float, default=[10.0, 20.0, 30.0, 40.0],
                    help="speeds v [m/s] of the slices (default 10 20 30 40)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
@@ -31,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="speeds of the linear-tire (LT2-CAR) reference slices, dashed in Fig. 3 (default 20)")
     p.add_argument("--sensitivity-b", type=float, nargs="*", default=[1.1, 1.3, 1.5],
                    help="Fig. 4: rear contact to centre of mass distances b [m] at a fixed wheelbase "
-                        "(default 1.1 1.3 1.5; none to skip)")
+                        "(default 1.1 1.3 1.5; the flag with no values skips Fig. 4)")
     p.add_argument("--sensitivity-speed", type=float, default=40.0, help="Fig. 4 speed [m/s] (default 40)")
     p.add_argument("--sensitivity-car", default="sports", help="Fig. 4 car (default sports: a + b = 2.45 m)")
     p.add_argument("--sweep", action="append", default=[], metavar="NAME=V1,V2,...",

@@ -39,8 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description=DESCRIPTION, epilog=EXAMPLES)
     p.add_argument("--fmu", default=None, help=FMU_HELP)
     p.add_argument("--car", default=None,
-                   help="LT-CAR parameters: preset name (saloon, sports, adams, bmw320i) or JSON parameter file "
-                        "(default: the FMU's own start values, the sports car)")
+                   help="LT-CAR parameters: preset name (saloon, sports, adams, bmw320i, ford_escort, vw_vanagon) "
+                        "or car file (README, 'Your car') (default: the FMU's own start values, the sports car)")
     p.add_argument("--speed", type=positive_float, default=20.0, metavar="M_S",
                    help="initial forward speed v_x [m/s]")
     p.add_argument("--delta", type=finite_float, default=None, metavar="RAD",
