@@ -486,7 +486,11 @@ def path_from_reference(case, ds: float = 0.05):
     ref = case.reference
     pts = np.column_stack([ref["x"], ref["y"]])
     moved = np.concatenate([[True], np.hypot(*np.diff(pts, axis=0).T) > 1e-3])   # standstill samples once
-    path, s_pts = smooth_open_path(pts[moved], ds, description=f"the reference trajectory of {case.name}")
+    try:
+        path, s_pts = smooth_open_path(pts[moved], ds, description=f"the reference trajectory of {case.name}")
+    except ValueError as exc:   # too few or no distinct points: the closed loop has no path to follow
+        raise ValueError(f"case {case.name}: its reference trajectory ({int(moved.sum())} distinct positions) gives "
+                         f"the closed-loop driver no path: {exc}") from None
     s_ref = np.interp(np.arange(len(pts)), np.flatnonzero(moved), s_pts)
     v = np.hypot(ref["v_x"], ref["v_y"])
     speed = SpeedProfile(path.s, np.interp(path.s, s_ref, v), f"the reference speed of {case.name}")

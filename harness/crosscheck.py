@@ -29,6 +29,7 @@ bound on the Pearson correlation with the reference instead, as `{"min": 0.9}` o
 from __future__ import annotations
 
 import csv
+import difflib
 import json
 import math
 import os
@@ -58,6 +59,9 @@ PATH_COLUMNS: tuple[str, ...] = ("station", "lateral_offset")
 COMPARED_SIGNALS: tuple[str, ...] = ("x", "y", "psi", "v_x", "v_y", "psi_dot", "load_front", "load_rear")
 OPT_KEYS: tuple[str, ...] = ("StartTime", "StopTime", "StepSize", "RelTol")
 MODES: tuple[str, ...] = ("open_loop", "closed_loop")
+# the signals a thresholds.json may bound (harness.metrics computes exactly these)
+JUDGED_SIGNALS: tuple[str, ...] = ("path_error", "position_error", *COMPARED_SIGNALS[:6], "load_front", "load_rear",
+                                   "load_front_correlation", "load_rear_correlation", "time_not_simulated")
 
 # SI units of the columns that are not FMU variables (the FMU's own are read from its description)
 BUILTIN_UNITS: dict[str, str] = {
@@ -72,7 +76,8 @@ _HEADER_RE = re.compile(r"^\s*([^\[\]]+?)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 
 
 class CrossCheckError(ValueError):
-    """A case file is malformed; `file`, `column` and `row` say where (row 1 is the header)."""
+    """A case file is malformed; `file`, `column` and `row` say where (row 1 is the header; in a JSON file
+    such as thresholds.json, `column` is the key and is called so)."""
 
     def __init__(self, file: str | Path, message: str, column: str | None = None, row: int | None = None):
         self.file = str(file)
@@ -80,7 +85,7 @@ class CrossCheckError(ValueError):
         self.row = row
         where = [self.file]
         if column is not None:
-            where.append(f"column '{column}'")
+            where.append(f"{'key' if self.file.endswith('.json') else 'column'} '{column}'")
         if row is not None:
             where.append(f"row {row}")
         super().__init__(f"{', '.join(where)}: {message}")
@@ -326,6 +331,12 @@ def read_thresholds(path: str | Path) -> Thresholds:
             raise CrossCheckError(path, f"unknown mode {mode!r}; expected {', '.join(MODES)}", column=mode)
         if not isinstance(signals, dict):
             raise CrossCheckError(path, f"{mode} must map signal names to bounds", column=mode)
+        for s in signals:
+            if not s.startswith("_") and s not in JUDGED_SIGNALS:
+                close = difflib.get_close_matches(s, JUDGED_SIGNALS, n=1)
+                raise CrossCheckError(path, f"{mode}: unknown signal {s!r}" + (f" (did you mean {close[0]!r}?)"
+                                      if close else "") + f"; a bound takes one of {', '.join(JUDGED_SIGNALS)}",
+                                      column=s)
         th.per_mode[mode] = {s: _bound(path, mode, s, spec) for s, spec in signals.items()
                              if not s.startswith("_")}
     return th

@@ -841,7 +841,13 @@ def import_trace(trace: str | Path, mapping: str | Path | TraceMapping, out: str
     if thresholds is not None:
         if not Path(thresholds).is_file():
             raise TraceImportError(thresholds, "thresholds file not found")
-        crosscheck.read_thresholds(thresholds)  # validates (raises CrossCheckError naming the file)
+        th = crosscheck.read_thresholds(thresholds)  # validates (raises CrossCheckError naming the file)
+        if th.car is not None:   # the car validate will use: a preset or a car file that loads
+            from harness.presets import resolve_car
+            try:
+                resolve_car(str(th.car))
+            except (ValueError, OSError) as exc:
+                raise TraceImportError(thresholds, f"'car': {exc}") from None
     cols = read_columns(trace, _needed_columns(m), m.delimiter, m.header_row, m.skip_rows,
                         time_column=m.time.columns[0], decimal=m.decimal)
     sig = convert(m, cols, trace)

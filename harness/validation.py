@@ -357,6 +357,10 @@ def preflight(fmu_path: str | Path | None, case_names: Sequence[str] | None, mod
     with LoadedFmu.load(fmu_path if fmu_path is not None else default_fmu_path()) as fmu:
         for case in cases:
             check_fmu_variables(fmu, case)
+            window = case.stop_time - case.start_time
+            if step > window:
+                raise ValueError(f"--step {step:g} s is longer than case {case.name}'s window of {window:g} s "
+                                 f"(StartTime {case.start_time:g} to StopTime {case.stop_time:g} s): give a shorter step")
             rebuild_manoeuvre(case)   # a stored manoeuvre or car that disagree with the code's: refused here
             preset = car_for(case, car)
             try:

@@ -275,3 +275,20 @@ def test_validate_refuses_a_case_that_names_no_car(capsys, synthetic, tmp_path):
     code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
                          "--no-progress", "--car", "adams")
     assert code == 0, err
+
+
+def test_validate_refuses_a_step_longer_than_the_case(capsys, synthetic, tmp_path):
+    code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
+                         "--step", "100", "--no-progress")
+    assert_one_line_error(code, err, "--step 100 s is longer than case", SYNTHETIC)
+
+
+def test_validate_names_the_case_whose_trace_is_too_short_for_a_path(capsys, synthetic, tmp_path):
+    """A trace of a few samples gives the closed-loop driver no path: the error names the case."""
+    for name in (f"{SYNTHETIC}_ref.csv", f"{SYNTHETIC}_in.csv"):
+        lines = (synthetic / name).read_text().splitlines()
+        (synthetic / name).write_text("\n".join(lines[:4]) + "\n")
+    (synthetic / f"{SYNTHETIC}_ref.opt").write_text("StartTime, 0.0\nStopTime, 0.02\nStepSize, 0.01\nRelTol, 1e-09\n")
+    code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
+                         "--no-progress", "--step", "0.01")
+    assert_one_line_error(code, err, f"case {SYNTHETIC}: its reference trajectory", "no path")

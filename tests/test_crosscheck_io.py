@@ -61,7 +61,8 @@ def _expect(exc_info, file: Path, column: str | None, row: int | None, *words: s
     msg = str(exc_info.value)
     assert str(file) in msg, msg
     if column is not None:
-        assert f"column '{column}'" in msg, msg
+        label = "key" if str(file).endswith(".json") else "column"   # a JSON file's place is a key
+        assert f"{label} '{column}'" in msg, msg
         assert exc_info.value.column == column
     if row is not None:
         assert f"row {row}" in msg, msg
@@ -196,6 +197,16 @@ def test_options_and_thresholds(case_dir):
     with pytest.raises(CrossCheckError) as e:
         read_thresholds(th)
     _expect(e, th, "openloop", None, "unknown mode")
+    th.write_text(json.dumps({"open_loop": {"v_yy": {"rms": 0.01, "max": 0.02}}}))
+    with pytest.raises(CrossCheckError) as e:   # a misspelt signal would leave the case silently unjudged
+        read_thresholds(th)
+    _expect(e, th, "v_yy", None, "unknown signal 'v_yy' (did you mean 'v_y'?)")
+
+
+def test_judged_signals_are_the_metrics():
+    from harness.crosscheck import JUDGED_SIGNALS
+    from harness.metrics import SIGNAL_ORDER
+    assert sorted(JUDGED_SIGNALS) == sorted(SIGNAL_ORDER)
 
 
 def _fmu_with_renamed_variable(tmp_path: Path, old: str, new: str) -> Path:

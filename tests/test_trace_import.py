@@ -493,3 +493,20 @@ def test_bad_path_file(tmp_path, good, capsys):
     mapping["path"] = {"file": "centre.csv", "x": {"column": "X", "unit": "m"}, "y": {"column": "Y", "unit": "m"}}
     code, err = run_cli(tmp_path, trace, write_mapping(tmp_path / "map.json", mapping), capsys)
     assert code == 2 and "centre.csv" in err and "row 4" in err and "repeats a point" in err, err
+
+
+@pytest.mark.parametrize("thresholds,words", [
+    ({"open_loop": {"v_yy": {"rms": 0.01, "max": 0.02}}}, ["key 'v_yy'", "unknown signal", "did you mean 'v_y'"]),
+    ({"car": "hatchback", "open_loop": {"v_y": 0.1}}, ["'car'", "unknown car 'hatchback'"]),
+])
+def test_import_refuses_thresholds_validate_could_not_use(tmp_path, case, car, thresholds, words):
+    """A misspelt signal would leave the case silently unjudged; an unknown car would fail only in validate."""
+    trace = write_csv(tmp_path / "trace.csv", commonroad_trace(case, car))
+    th = tmp_path / "thresholds.json"
+    th.write_text(json.dumps(thresholds))
+    with pytest.raises(ValueError) as info:
+        trace_import.import_trace(trace, write_mapping(tmp_path / "m.json", commonroad_mapping(car)), tmp_path / "c",
+                                  thresholds=th)
+    assert str(th) in str(info.value)
+    for w in words:
+        assert w in str(info.value), (w, str(info.value))
