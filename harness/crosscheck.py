@@ -224,7 +224,8 @@ def read_table(path: str | Path, required: Sequence[str], optional: Iterable[str
     if bad.size:
         k = int(bad[0]) + 1  # data index of the offending row
         what = "repeats" if dt[bad[0]] == 0 else "goes back from"
-        raise CrossCheckError(path, f"time {float(t[k])!r} {what} the previous row's {float(t[k - 1])!r}; time must strictly increase",
+        raise CrossCheckError(path, f"time {float(t[k])!r} {what} the previous row's {float(t[k - 1])!r}; "
+                              "time must strictly increase",
                               column="time", row=k + 2)
     return Table(path=path, columns={n: values[:, i].copy() for i, n in enumerate(names)}, units=found_units)
 
