@@ -220,7 +220,7 @@ def test_validate_refuses_another_cars_preset(escort_case, tmp_path, capsys):
     rc = main(["validate", "--reference-dir", str(escort_case.parent), "--out", str(tmp_path / "out"),
                "--no-progress", "--mode", "open_loop"])
     err = capsys.readouterr().err
-    assert rc == 2 and "dlc_080_ford_escort" in err and "column 'car" in err
+    assert rc == 2 and "dlc_080_ford_escort" in err and "key 'car'" in err
 
 
 def test_a_case_of_other_origin_named_after_a_manoeuvre_is_driven_on_it_unchecked(escort_case, tmp_path):
