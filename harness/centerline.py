@@ -81,6 +81,9 @@ CLOSED_GAP_FACTOR = 1.5      # closed when the last-to-first gap <= this x the m
 DEFAULT_SMOOTHING = "auto"   # the points' noise level (estimate_noise), or an RMS distance in m
 DEFAULT_DEGREE = 5
 DEFAULT_DS = 0.1             # m, station step of the resampled Path
+AUTO_MIN_POINTS = 30         # smoothing="auto" estimates the noise from at least this many points
+AUTO_SCALE_RATIO = 2.0       # ... and only when the estimate from every other point is within this factor
+DEVIATION_WARNING_M = 0.5    # m: without track widths, warn when the smoothed path is further from a point
 SAMPLES_PER_INTERVAL = 16    # arc-length quadrature cells (Simpson pairs) per interval between given points
 
 
@@ -277,6 +280,73 @@ def estimate_noise(points: np.ndarray, closed: bool) -> float:
     return float(1.4826 * np.median(np.abs(d5 - np.median(d5))) / math.sqrt(252.0))
 
 
+def coordinate_resolution(values: np.ndarray) -> float:
+    """The step [m] the coordinates are rounded to: the largest power of ten from 1 m down to 1e-9 m
+    of which every value is a whole multiple (the last digit the file writes); 0 when none is (the
+    values carry full precision)."""
+    v = np.asarray(values, float).ravel()
+    if v.size == 0:
+        return 0.0
+    for k in range(0, 10):
+        q = 10.0 ** -k
+        r = v / q
+        if np.all(np.abs(r - np.round(r)) <= 1e-4 + 1e-12 * np.abs(r)):
+            return q
+    return 0.0
+
+
+@dataclass(frozen=True)
+class AutoSmoothing:
+    """How smoothing="auto" chose its RMS distance (choose_auto_smoothing)."""
+
+    smoothing_m: float          # the RMS distance the spline may keep from the points
+    noise_m: float              # estimate_noise at the points' spacing
+    noise_2h_m: float           # the same from every other point (twice the spacing); nan with too few points
+    rounding_m: float           # coordinate_resolution of the file (0: full precision)
+    rounding_noise_m: float     # its RMS error, rounding_m / sqrt(12)
+    fallback: str | None        # why the noise estimate was not used (None: it was)
+
+
+def noise_at_twice_the_spacing(points: np.ndarray, closed: bool) -> float:
+    """estimate_noise from every other point (both phases pooled): independent noise gives the same
+    value as at the full spacing, while the track's own shape grows in fifth differences with the
+    spacing (as h^5 on a smooth bend, as h at a kink). nan with fewer than 12 points."""
+    P = np.asarray(points, float)
+    if len(P) < 12:
+        return math.nan
+    d5 = []
+    for phase in (0, 1):
+        Q = P[phase::2]
+        d5.append(np.diff(np.vstack([Q, Q[:5]]) if closed else Q, n=5, axis=0).ravel())
+    d = np.concatenate(d5)
+    return float(1.4826 * np.median(np.abs(d - np.median(d))) / math.sqrt(252.0))
+
+
+def choose_auto_smoothing(points: np.ndarray, closed: bool, file_values: np.ndarray | None = None) -> AutoSmoothing:
+    """smoothing="auto": the points' noise estimate (estimate_noise), but never below the noise of the
+    file's own rounding (coordinate_resolution / sqrt(12): on exact points rounded to the millimetre the
+    fifth differences are mostly exact zeros, the estimate 0, and an interpolating spline puts the rounding
+    into the curvature, amplified by 1/spacing^2), and not at all when the estimate measures the track's
+    shape instead of noise: with fewer than AUTO_MIN_POINTS points, or when the estimate from every other
+    point is more than AUTO_SCALE_RATIO times the one from all points (noise_at_twice_the_spacing). Then the
+    smoothing is the rounding noise alone (the spline nearly interpolates) and `fallback` says why."""
+    P = np.asarray(points, float)
+    noise = estimate_noise(P, closed)
+    noise_2h = noise_at_twice_the_spacing(P, closed)
+    q = coordinate_resolution(P if file_values is None else file_values)
+    q_noise = q / math.sqrt(12.0)
+    fallback = None
+    if len(P) < AUTO_MIN_POINTS:
+        fallback = (f"{len(P)} points are too few to tell noise from the track's shape (auto needs at least "
+                    f"{AUTO_MIN_POINTS})")
+    elif noise > q_noise and noise_2h > AUTO_SCALE_RATIO * noise:
+        fallback = (f"the noise estimate {noise:.3g} m grows to {noise_2h:.3g} m from every other point: it "
+                    f"measures the track's shape (too few points per corner), not noise")
+    if fallback is not None:
+        return AutoSmoothing(q_noise, noise, noise_2h, q, q_noise, fallback)
+    return AutoSmoothing(max(noise, q_noise), noise, noise_2h, q, q_noise, None)
+
+
 def three_point_curvature(points: np.ndarray, closed: bool) -> np.ndarray:
     """Signed curvature of the circle through every point and its two neighbours (north-east frame:
     positive for a right-hand bend); NaN at the ends of an open polygon."""
@@ -328,6 +398,12 @@ class CenterlineReport:
     has_widths: bool
     min_width_right_m: float | None = None
     min_width_left_m: float | None = None
+    rounding_m: float = 0.0                  # coordinate_resolution of the file
+    noise_estimate_2h_m: float = math.nan    # noise_at_twice_the_spacing
+    auto_fallback: str | None = None         # why auto did not use the noise estimate
+    points_max_abs_curvature_1_m: float = math.nan  # the points' own (_curvature_overshoot)
+    curvature_overshoot: float = math.nan    # max |kappa| of the path / the points' own - 1
+    points_curvature_median: bool = False    # the points' own is a running median (dense points)
     warnings: list[str] = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -341,16 +417,26 @@ class CenterlineReport:
                f"{self.median_point_spacing_m:.2f} m",
                f"smoothing: degree {self.degree}, " + (f"{self.smoothing_m:.3g} m RMS" if self.smoothing_m is not None
                                                         else "scipy's s given") + f" (scipy s = {self.spline_s:.4g}"
-               + (", auto: the points' noise estimate" if self.smoothing_auto else
-                  f"; the points' noise estimate is {self.noise_estimate_m:.3g} m") + ")",
-               f"max |curvature| {self.max_abs_curvature_1_m:.4f} 1/m (radius {self.min_radius_m:.2f} m, "
-               f"{self.max_curvature_bend}-hand) at station {self.station_of_max_curvature_m:.1f} m; "
-               f"raw three-point {self.raw_max_abs_curvature_1_m:.4f} 1/m at row {self.raw_max_curvature_row}",
+               + ((", auto: the file's rounding alone, see the warning" if self.auto_fallback else
+                   ", auto: the points' noise estimate" + (f", at least the file's rounding "
+                                                          f"{self.rounding_m:g} m / sqrt(12)" if self.rounding_m else ""))
+                  if self.smoothing_auto else f"; the points' noise estimate is {self.noise_estimate_m:.3g} m") + ")",
+               (f"max |curvature| {self.max_abs_curvature_1_m:.4f} 1/m (radius {self.min_radius_m:.2f} m, "
+                f"{self.max_curvature_bend}-hand) at station {self.station_of_max_curvature_m:.1f} m"
+                if self.max_abs_curvature_1_m > 0 else "max |curvature| 0: a straight")
+               + f"; raw three-point {self.raw_max_abs_curvature_1_m:.4f} 1/m at row {self.raw_max_curvature_row}",
                f"deviation of the smoothed path from the points: max {self.deviation_max_m:.3f} m at row "
                f"{self.deviation_max_row} (station {self.deviation_max_station_m:.1f} m), "
                f"RMS {self.deviation_rms_m:.3f} m"]
         if self.has_widths:
             out.append(f"track widths: right >= {self.min_width_right_m:.2f} m, left >= {self.min_width_left_m:.2f} m")
+        if self.curvature_overshoot > CURVATURE_OVERSHOOT_NOTE:
+            out.append(f"note: the smoothed path's max |curvature| is {100 * self.curvature_overshoot:.0f} % above the "
+                       f"points' own ({self.points_max_abs_curvature_1_m:.4f} 1/m, "
+                       + (f"median of {CURVATURE_MEDIAN_POINTS} three-point circles" if self.points_curvature_median
+                          else "the largest three-point circle") + "): a smooth spline overshoots where the given "
+                       f"curvature jumps (a straight meeting an arc, an S changing direction), and the desired "
+                       f"lateral acceleration v^2 kappa follows it")
         out += [f"warning: {w}" for w in self.warnings]
         return out
 
@@ -383,14 +469,25 @@ class CenterlineTrack:
         sw = self.path._wrap(s)
         return np.interp(sw, self.path.s, self.w_right), np.interp(sw, self.path.s, self.w_left)
 
+    def deviation_at(self, s) -> np.ndarray:
+        """The given points' signed offset (+ right) from the smoothed path at station(s) s, linear between
+        the points (periodic on a closed track, the end values beyond an open one's end points)."""
+        sw = self.path._wrap(s)
+        if self.path.closed:
+            return np.interp(sw, self.point_station, self.deviation, period=self.path.length)
+        order = np.argsort(self.point_station, kind="stable")
+        return np.interp(sw, self.point_station[order], self.deviation[order])
+
     def edges(self) -> tuple[np.ndarray, np.ndarray]:
-        """Right and left track edges on the path's stations, each (n, 2) north-east."""
+        """Right and left track edges on the path's stations, each (n, 2) north-east: the widths from the
+        given points' centreline (deviation_at from the smoothed path)."""
         if not self.has_widths:
             raise ValueError(f"{self.report.file}: the centreline has no track widths")
         p = self.path
         nx, ny = -np.sin(p.psi), np.cos(p.psi)   # unit vector to the right of the path
-        right = np.column_stack([p.x + self.w_right * nx, p.y + self.w_right * ny])
-        left = np.column_stack([p.x - self.w_left * nx, p.y - self.w_left * ny])
+        d = self.deviation_at(p.s)
+        right = np.column_stack([p.x + (d + self.w_right) * nx, p.y + (d + self.w_right) * ny])
+        left = np.column_stack([p.x + (d - self.w_left) * nx, p.y + (d - self.w_left) * ny])
         return right, left
 
 
@@ -427,6 +524,30 @@ def _resample(tck, u_dense: np.ndarray, s_dense: np.ndarray, ds: float, closed: 
     psi = np.unwrap(np.arctan2(dy, dx))
     kappa = (dx * ddy - dy * ddx) / speed**3
     return st, x, y, psi, kappa, speed, u
+
+
+CURVATURE_MEDIAN_POINTS = 5     # the points' own curvature: median of this many three-point curvatures
+CURVATURE_MEDIAN_TURN = 0.5      # rad: ... where they turn less than this at their largest curvature
+CURVATURE_OVERSHOOT_NOTE = 0.05  # the report notes an overshoot above this fraction
+
+
+def _curvature_overshoot(kappa: np.ndarray, raw_k: np.ndarray, spacing: float) -> tuple[float, float, bool]:
+    """(the points' own max |curvature|, how far the smoothed path's max |curvature| exceeds it as a
+    fraction, whether the median was taken). The points' own: the largest running median of
+    CURVATURE_MEDIAN_POINTS consecutive three-point curvatures (it keeps a step in curvature and drops the
+    noise of single points) where the points are dense (that many of them turn less than
+    CURVATURE_MEDIAN_TURN at the largest curvature, and there are AUTO_MIN_POINTS), else the largest
+    three-point curvature (a corner of few points would be lost in the median)."""
+    a = np.abs(raw_k[np.isfinite(raw_k)])
+    if a.size == 0:
+        return math.nan, math.nan, False
+    w = CURVATURE_MEDIAN_POINTS
+    dense = a.size >= max(AUTO_MIN_POINTS, w) and (w - 1) * spacing * float(a.max()) < CURVATURE_MEDIAN_TURN
+    if dense:
+        a = np.median(np.lib.stride_tricks.sliding_window_view(a, w), axis=1)
+    ref = float(a.max())
+    k = float(np.abs(kappa).max())
+    return ref, (k / ref - 1.0 if ref > 0 else (0.0 if k == 0 else math.inf)), dense
 
 
 def smooth_open_path(points: np.ndarray, ds: float = DEFAULT_DS, degree: int = DEFAULT_DEGREE,
@@ -532,8 +653,12 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
     u_pts = np.concatenate([[0.0], np.cumsum(chord)])
     polygon_length = float(u_pts[-1])
     u_pts /= polygon_length
-    noise = estimate_noise(pts, bool(closed))
-    smoothing_m = None if spline_s is not None else (noise if auto else float(smoothing))
+    choice = choose_auto_smoothing(pts, bool(closed), raw.points)
+    noise = choice.noise_m
+    smoothing_m = None if spline_s is not None else (choice.smoothing_m if auto else float(smoothing))
+    if auto and spline_s is None and choice.fallback is not None:
+        warn.append(f"auto smoothing: {choice.fallback}; the spline interpolates the points within their "
+                    f"rounding ({choice.smoothing_m:.3g} m RMS); give --smoothing METRES to smooth them")
     s_fit = float(m * smoothing_m**2) if spline_s is None else float(spline_s)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -573,6 +698,7 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
                                        window=4.0 * spacing + 10.0)
     if closed:  # a point at station 0 projects onto the closing end of the path
         p_st = np.mod(p_st, length)
+    p_st[np.abs(p_st) < 1e-9] = 0.0
     raw_k = three_point_curvature(pts, bool(closed))
     w_right = w_left = None
     if widths is not None:
@@ -593,12 +719,31 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         if fold.size:
             warn.append(f"the inner track edge folds over itself (width {inner[fold[0]]:.2f} m >= radius "
                         f"{1.0 / abs(kappa[fold[0]]):.2f} m) at station {st[fold[0]]:.1f} m")
+        # the smoothed path lies -dev from each point (dev: the point's offset, + right): beyond the given
+        # track where that exceeds the width on its side
+        side_width = np.where(dev > 0, widths[:, 1], widths[:, 0])
+        off_track = np.flatnonzero(np.abs(dev) > side_width)
+        if off_track.size:
+            k = int(off_track[np.argmax(np.abs(dev[off_track]) - side_width[off_track])])
+            how = (f"scipy's s = {s_fit:g} now" if smoothing_m is None else
+                   f"now {smoothing_m:.3g} m RMS{' (auto)' if auto else ''}") + "; 0 interpolates the points"
+            raise CenterlineError(file, f"the smoothed centreline is {abs(dev[k]):.2f} m from the given point at "
+                                        f"station {p_st[k]:.1f} m, beyond the track's {'left' if dev[k] > 0 else 'right'} "
+                                        f"edge there (width {side_width[k]:.2f} m), so it would drive a different "
+                                        f"track: use a smaller --smoothing ({how})",
+                                  column=POINT_COLUMNS, row=int(rows[k]))
         half = 0.5 * np.minimum(widths[:, 0], widths[:, 1])
         far = np.flatnonzero(np.abs(dev) > np.maximum(half, 1e-9))
         if far.size:
             k = int(far[np.argmax(np.abs(dev[far]))])
             warn.append(f"the smoothed path is {abs(dev[k]):.2f} m from the point of row {int(rows[k])}, "
-                        f"more than half its narrower track width: less smoothing?")
+                        f"more than half its narrower track width: less smoothing? (the track limits are "
+                        f"measured from the given points)")
+    elif abs(dev[i_d]) > DEVIATION_WARNING_M:
+        warn.append(f"the smoothed path is {abs(dev[i_d]):.2f} m from the point of row {int(rows[i_d])} (station "
+                    f"{p_st[i_d]:.1f} m), more than {DEVIATION_WARNING_M:g} m: it may drive a different track "
+                    f"(no track widths to judge it); a smaller --smoothing keeps closer to the points")
+    overshoot = _curvature_overshoot(kappa, raw_k, spacing)
     report = CenterlineReport(
         file=str(file), axes=axes, closed=bool(closed), closed_decided_from_data=decided, n_points=m,
         dropped_repeated_first_point=dropped, closing_gap_m=gap_close, median_point_spacing_m=spacing,
@@ -614,6 +759,10 @@ def load_centerline(path: str | FilePath, axes: str = DEFAULT_AXES, closed: bool
         has_widths=widths is not None,
         min_width_right_m=None if widths is None else float(widths[:, 0].min()),
         min_width_left_m=None if widths is None else float(widths[:, 1].min()),
+        rounding_m=choice.rounding_m, noise_estimate_2h_m=choice.noise_2h_m,
+        auto_fallback=choice.fallback if auto and spline_s is None else None,
+        points_max_abs_curvature_1_m=overshoot[0], curvature_overshoot=overshoot[1],
+        points_curvature_median=overshoot[2],
         warnings=warn)
     desc = (f"centreline {file.name} ({m} points, {'closed' if closed else 'open'}, axes {axes}"
             f"{', reversed' if reverse else ''}; degree-{degree} smoothing spline, "
@@ -689,12 +838,14 @@ def track_limits(track: CenterlineTrack, X: np.ndarray, half_width: float = 0.0,
                  window: float = 25.0) -> TrackLimitsReport:
     """Whether the trajectory's rear contact point (X[:, 0] north, X[:, 1] east) keeps within the track.
 
-    A sample is outside when its lateral offset from the centreline, plus `half_width` (the car's half
+    A sample is outside when its lateral offset from the given points' centreline (its offset from the
+    smoothed one less the points' deviation there, CenterlineTrack.deviation_at), plus `half_width` (the car's half
     width, so that the whole car must stay on the track), exceeds the width on that side. The samples
     are projected on the smoothed centreline one after the other (harness.manoeuvres.RoadPath.project_many,
     each search within +-window metres of the previous station; s0 seeds the first, None searches the
     whole track). On an open track, samples projected beyond its ends are counted in
-    samples_beyond_ends and judged against the end widths.
+    samples_beyond_ends and judged against the end widths. On a closed track an excursion across the
+    lap's end and start (within `window` on the track) is one excursion, its first_sample > last_sample.
     """
     if not track.has_widths:
         raise ValueError(f"{track.report.file}: no track widths (columns {', '.join(WIDTH_COLUMNS)}), "
@@ -714,6 +865,9 @@ def track_limits(track: CenterlineTrack, X: np.ndarray, half_width: float = 0.0,
     s_on = np.mod(st, p.length) if p.closed else st
     beyond = 0 if p.closed else int(np.sum((st < -1e-6) | (st > p.length + 1e-6)))
     w_r, w_l = track.widths_at(s_on)
+    # the offset from the given points' centreline, not the smoothed one: the points lie track.deviation
+    # (+ right) from the smoothed path, interpolated by station between them
+    off = off - track.deviation_at(s_on)
     over_r = off + half_width - w_r      # > 0: beyond the right edge
     over_l = -off + half_width - w_l     # > 0: beyond the left edge
     worst = np.maximum(over_r, over_l)
@@ -732,6 +886,18 @@ def track_limits(track: CenterlineTrack, X: np.ndarray, half_width: float = 0.0,
             excursions.append(Excursion(int(a), int(b), float(s_on[a]), float(s_on[b]),
                                         "both" if r_side and l_side else ("right" if r_side else "left"),
                                         float(exc[k]), float(s_on[k]), k))
+        # a closed lap that ends where it started: an excursion across the lap's start and end is one place
+        if (p.closed and len(excursions) > 1 and excursions[0].first_sample == 0
+                and excursions[-1].last_sample == len(X) - 1):
+            a, b = excursions[-1], excursions.pop(0)
+            gap = abs((b.station_start_m - a.station_end_m + 0.5 * p.length) % p.length - 0.5 * p.length)
+            if gap <= window:
+                top = a if a.max_excursion_m >= b.max_excursion_m else b
+                excursions[-1] = Excursion(a.first_sample, b.last_sample, a.station_start_m, b.station_end_m,
+                                           a.side if a.side == b.side else "both", top.max_excursion_m,
+                                           top.station_of_max_m, top.sample_of_max)
+            else:
+                excursions.insert(0, b)
     k_max = int(np.argmax(exc))
     k_min = int(np.argmax(worst))
     return TrackLimitsReport(
