@@ -131,6 +131,8 @@ def profile_duration(speed: SpeedProfile, s_start: float, s_stop: float) -> floa
 def quasi_static_curve(name: str, path: RoadPath, speed: SpeedProfile, s_start: float, s_stop: float, dt: float,
                        solver: QuasiStaticSolver, fallback: QuasiStaticSolver | None = None) -> DesiredCurve:
     """The quasi-static desired curve (Section IV-B) sampled every ~dt seconds."""
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"time step dt must be a finite number > 0 s, got {dt}")
     T = profile_duration(speed, s_start, s_stop)
     n = max(2, int(round(T / dt)))
     t = np.linspace(0.0, T, n + 1)

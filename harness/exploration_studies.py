@@ -78,6 +78,7 @@ def study_options(tol: float = 1e-7, max_iter: int = 40, fallback: str = STUDY_F
     return ProntoOptions(tol=tol, max_iter=max_iter, fallback=fallback,
                          constraints=vehicle_constraints if constraints else None)
 DEFAULT_START_STATION = 200.0   # m, on the built-in circuits' main straight
+STRAIGHT_CURVATURE = 1e-6       # 1/m: an open centreline whose |curvature| stays below this is a straight
 
 
 def input_weights(weights: dict[str, float], names, driven_axle: str) -> np.ndarray:
@@ -233,6 +234,8 @@ def run_chicane_study(opts: ChicaneStudy, out: Path, on_iteration: IterationCall
                "inputs": list(names), "fallback": opts.options.fallback,
                "weights": weights_doc(CHICANE_Q, CHICANE_R, names, car.driven_axle),
                "steps": [], "all_converged": all(s.result.converged for s in steps) and len(steps) == len(curves)}
+    if len(steps) < len(curves):   # the continuation stopped early
+        summary["not_attempted"] = {"chicane": [c.name for c in curves[len(steps):]]}
     for s in steps:
         X, U = s.result.traj.X, s.result.traj.U
         loads = _loads(model, X, U)
@@ -300,14 +303,18 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
     s_start = float(s_start % path.length) if path.closed else s_start
     # the corner of the figures: the lap's last corner on the built-in circuits (they end in one), else
     # the tightest corner (largest |curvature|)
-    corner = None if track is None else corner_window(path)
+    if track is not None and not path.closed and float(np.abs(path.kappa).max()) < STRAIGHT_CURVATURE:
+        corner, corner_label = (0.0, float(path.length)), "the whole straight"   # no corner to look at
+    else:
+        corner = None if track is None else corner_window(path)
+        corner_label = "last corner" if corner is None else "tightest corner"
     # a closed circuit: one lap from s_start; an open track: from s_start to its end
     curves = track_curves(car, path, speeds, opts.dt, s_start, None if path.closed else path.length)
     names = controlled_inputs(car.driven_axle, opts.inputs or DEFAULT_INPUTS["track"])
     summary = {"study": "circuit at constant speed (Algorithm 5)", "car": car.name, "driven_axle": car.driven_axle,
                "inputs": list(names), "fallback": opts.options.fallback, "track": path.description,
                "track_length_m": path.length, "last_corner_radius_m": radius, "start_station_m": s_start,
-               "speeds": speeds, "dt": opts.dt,
+               "speeds": speeds, "dt": opts.dt, "variants": variants,
                "weights": weights_doc(TRACK_Q, TRACK_R, names, car.driven_axle), "all_converged": True}
     summary["desired_max_a_lat_m_s2"] = {c.name: float(np.abs(c.extra["a_lat"]).max()) for c in curves}
     try:
@@ -352,6 +359,8 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
             e["figures"] = fig
             entries.append(e)
         summary[variant] = entries
+        if len(steps) < len(curves):   # the continuation stopped early
+            summary.setdefault("not_attempted", {})[variant] = [c.name for c in curves[len(steps):]]
         summary["all_converged"] &= all(s.result.converged for s in steps) and len(steps) == len(curves)
         results[variant] = steps
         model.close()
@@ -367,14 +376,14 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
     if opts.plot and results:
         plot_track(out / "fig7_track.png", path, curves, results, radius, s_start,
                    INPUTS.index(f"kappa_{car.driven_axle}"), window=corner,
-                   corner_label="last corner" if corner is None else "tightest corner")
+                   corner_label=corner_label)
         fold_all = summary["fold_a_lat_m_s2"] if isinstance(summary["fold_a_lat_m_s2"], dict) else {}
         fold_last = {variant: fold_all.get(variant, {}).get(f"{float(steps[-1].curve.extra['v'][0]):g}")
                      for variant, steps in results.items() if steps}   # at each model's last speed
         plot_track_overview(out / "track_overview.png", path, track, results, a_lat, s_start, fold_last,
                             summary.get("lt_car_slower"), opts.half_width,
                             last_corner_window(path) if corner is None else corner,
-                            "last corner" if corner is None else "tightest corner")
+                            corner_label)
     if track is not None:
         from harness.centerline import plot_centerline
         ref = results.get("lt_car") or next(iter(results.values()), None)

@@ -706,10 +706,16 @@ TRACK_LAST_RADIUS = 70.0
 
 
 def _corner(R: float, ang_deg: float, lc: float = TRACK_CLOTHOID) -> list[Segment]:
+    if not (math.isfinite(R) and R != 0.0):
+        raise ValueError(f"corner radius must be a finite, nonzero radius [m] (its sign the bend), got {R}")
+    if R * ang_deg < 0:
+        raise ValueError(f"corner of {ang_deg:g} deg with radius {R:g} m: the radius's sign (+ right) must be "
+                         f"the turn's")
     k = 1.0 / R
     arc_len = abs(math.radians(ang_deg)) * abs(R) - lc
     if arc_len <= 1.0:
-        raise ValueError(f"corner R={R} of {ang_deg} deg is too short for {lc} m clothoids")
+        raise ValueError(f"corner R={R:g} m of {ang_deg:g} deg is too short for its {lc:g} m clothoids: its radius "
+                         f"must be more than {(lc + 1.0) / abs(math.radians(ang_deg)):.1f} m")
     return [clothoid(lc, 0.0, k), Segment(arc_len, k, k), clothoid(lc, k, 0.0)]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 
 from harness.commands.common import FMU_HELP, output_dir
@@ -22,12 +23,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--fmu", default=None, help=FMU_HELP)
     p.add_argument("--speeds", default="20:25:1", help="track: first:last:step speeds [m/s] (default 20:25:1)")
-    p.add_argument("--dt", type=float, default=0.05, help="track: time step of the grid [s] (default 0.05)")
+    p.add_argument("--dt", type=float, default=0.05, help="track: time step of the grid [s], at most 0.5 (default 0.05)")
     p.add_argument("--track", choices=("study", "handling"), default="study",
                    help="track: the study circuit (last corner beyond the tire limit at 25 m/s) or the "
                         "handling track of the reference cases as it is (default study)")
     p.add_argument("--last-radius", type=float, default=None,
-                   help="track: radius of the study circuit's last corner [m] (default 50)")
+                   help="track: radius of the study circuit's last corner [m], about 18 to 300 (default 50)")
     p.add_argument("--start-station", type=float, default=None,
                    help="track: where the lap starts and ends [m] (default 200 on the built-in circuits' main "
                         "straight; on a --centerline the middle of its longest straight, where the radius stays "
@@ -108,9 +109,13 @@ class IterationCounter:
 
 def human_summary(summary: dict) -> list[str]:
     """A few lines for the terminal from a study's summary (the whole summary is in summary.json)."""
-    lines = [f"{summary.get('study', 'study')}, car {summary.get('car')}: "
-             f"{'all problems converged' if summary.get('all_converged') else 'NOT all problems converged'}"]
-    groups = [("", summary.get("steps"))] + [(f"{v}: ", summary.get(v)) for v in ("lt_car", "bicycle")]
+    variants = summary.get("variants") or [v for v in VARIANTS if v in summary]
+    groups = [("", summary.get("steps"))] + [(f"{v}: ", summary.get(v)) for v in variants]
+    failed = [f"{prefix}{e['name']}" for prefix, steps in groups for e in steps or [] if not e.get("converged")]
+    failed += [f"{v}: {n} (not attempted)" for v, names in (summary.get("not_attempted") or {}).items() for n in names]
+    verdict = ("all problems converged" if summary.get("all_converged") else
+               "NOT all problems converged" + (f": {', '.join(failed)}" if failed else ""))
+    lines = [f"{summary.get('study', 'study')}, car {summary.get('car')}: {verdict}"]
     for prefix, steps in groups:
         for e in steps or []:
             text = (f"  {prefix}{e['name']}: {e['iterations']} iterations, "
@@ -132,10 +137,12 @@ def human_summary(summary: dict) -> list[str]:
                      + (f"; by more than {d['threshold_m_s']:g} m/s at {where}" if where else ""))
     if "centerline" in summary:
         c = summary["centerline"]
-        lines.append(f"  centreline: max |curvature| {c['max_abs_curvature_1_m']:.4f} 1/m at station "
-                     f"{c['station_of_max_curvature_m']:.1f} m; deviation from the points max {c['deviation_max_m']:.3f} m "
-                     f"(row {c['deviation_max_row']}), RMS {c['deviation_rms_m']:.3f} m; lap from station "
-                     f"{summary['start_station_m']:.1f} m")
+        kmax = (f"max |curvature| {c['max_abs_curvature_1_m']:.4f} 1/m at station {c['station_of_max_curvature_m']:.1f} m"
+                if c['max_abs_curvature_1_m'] > 0 else "a straight")
+        lines.append(f"  centreline: {kmax}; deviation from the points max {c['deviation_max_m']:.3f} m "
+                     f"(row {c['deviation_max_row']}), RMS {c['deviation_rms_m']:.3f} m; "
+                     + (f"lap from station {summary['start_station_m']:.1f} m" if c.get("closed", True) else
+                        f"driven from station {summary['start_station_m']:.1f} m to its end"))
     err = summary.get("errors_vs_100")
     labels = {"max_path_error_m": ("path", "m"), "max_v_x_error_m_s": ("v_x", "m/s"),
               "max_v_y_error_m_s": ("v_y", "m/s"), "max_psi_dot_error_rad_s": ("psi_dot", "rad/s")}
@@ -174,21 +181,95 @@ def _smoothing(text: str) -> float | str:
         value = float(text)
     except ValueError:
         raise ValueError(f"--smoothing {text!r}: expected auto or a distance in metres such as 0.05") from None
-    if not value >= 0:
-        raise ValueError(f"--smoothing {text!r}: must be >= 0 m")
+    if not (value >= 0 and math.isfinite(value)):
+        raise ValueError(f"--smoothing {text!r}: must be auto or a finite distance >= 0 m")
     return value
+
+
+LAST_RADIUS_MAX = 300.0   # m: the study circuit closes with positive straights up to this last radius (500: not)
+VARIANTS = ("lt_car", "lt2_car", "bicycle")   # the FMU's model variants
+# s: the grid step at most. The tires' and the yaw's time constants are a few tenths of a second: the step
+# that still works depends on the track and the speed (0.2 s converges on the study circuit at 20 m/s; on the
+# S-curve oval of tests/test_explore_options.py at 10 m/s the projection of the initial curve leaves the
+# constraint set at 0.15 s, a clear error naming --dt), and at 2 s the LQ problem was not positive definite
+DT_MAX = 0.5
+
+
+def _percents(text: str) -> list[int]:
+    try:
+        percents = [int(p) for p in text.split(",")]
+    except ValueError:
+        raise ValueError(f"--percents {text!r}: expected whole numbers such as 50,60,70") from None
+    bad = [p for p in percents if not 0 < p <= 100]
+    if bad:
+        raise ValueError(f"--percents {text!r}: {bad[0]} is not a percentage of the lateral limit in 1..100")
+    if len(set(percents)) != len(percents):
+        raise ValueError(f"--percents {text!r}: a percentage appears twice")
+    return percents
+
+
+def check_options(args: argparse.Namespace) -> dict:
+    """The numeric and list options checked (and parsed) before any work starts: a ValueError naming the
+    option and its valid range (the command's exit code 2). Returns the parsed values."""
+    from harness.exploration_studies import parse_speeds
+    if not (math.isfinite(args.tol) and args.tol > 0):
+        raise ValueError(f"--tol {args.tol:g}: must be a finite number > 0 (default 1e-7)")
+    if args.max_iter < 1:
+        raise ValueError(f"--max-iter {args.max_iter}: must be a whole number >= 1 (default 40)")
+    parsed: dict = {}
+    if args.study == "chicane":
+        parsed["percents"] = _percents(args.percents)
+        return parsed
+    try:
+        parsed["speeds"] = parse_speeds(args.speeds)
+    except ValueError as exc:
+        raise ValueError(f"--{exc}") from None
+    if not (math.isfinite(args.dt) and 0 < args.dt <= DT_MAX):
+        raise ValueError(f"--dt {args.dt:g}: the grid's time step must be > 0 and at most {DT_MAX:g} s (default 0.05; "
+                         f"a coarser grid does not resolve the car's dynamics)")
+    if not (math.isfinite(args.half_width) and args.half_width >= 0):
+        raise ValueError(f"--half-width {args.half_width:g}: the car's half width must be a finite number >= 0 m")
+    if args.start_station is not None and not math.isfinite(args.start_station):
+        raise ValueError(f"--start-station {args.start_station:g}: must be a finite station in m")
+    variants = [v.strip() for v in args.variants.split(",") if v.strip()]
+    unknown = [v for v in variants if v not in VARIANTS]
+    if not variants or unknown:
+        raise ValueError(f"--variants {args.variants!r}: " + (f"unknown variant {unknown[0]!r}; " if unknown else "")
+                         + f"choose from {', '.join(VARIANTS)} (comma separated)")
+    if len(set(variants)) != len(variants):
+        raise ValueError(f"--variants {args.variants!r}: a variant appears twice")
+    parsed["variants"] = variants
+    parsed["smoothing"] = _smoothing(args.smoothing)
+    if args.last_radius is not None:
+        if args.centerline is not None or args.track != "study":
+            raise ValueError("--last-radius applies to the study circuit only (not to --track handling or a "
+                             "--centerline)")
+        if not (math.isfinite(args.last_radius) and 0 < args.last_radius <= LAST_RADIUS_MAX):
+            raise ValueError(f"--last-radius {args.last_radius:g}: the study circuit's last corner needs a radius "
+                             f"> 0 and at most {LAST_RADIUS_MAX:g} m (the lap closes with positive straights up to "
+                             f"there; default 50)")
+        from harness.exploration import study_track_path
+        try:
+            study_track_path(args.last_radius)
+        except (ValueError, RuntimeError) as exc:
+            raise ValueError(f"--last-radius {args.last_radius:g}: {exc}") from None
+    if args.centerline is not None and args.track != "study":
+        raise ValueError(f"--track {args.track} and --centerline: choose one circuit")
+    return parsed
 
 
 def run(args: argparse.Namespace) -> int:
     from harness.exploration_report import report_section
+    parsed = check_options(args)   # before any work: a bad option ends here with exit code 2
     from harness.exploration_studies import (
         ChicaneStudy,
         TrackStudy,
-        parse_speeds,
         run_chicane_study,
         run_track_study,
         study_options,
     )
+    from harness.pronto.lq import NotPositiveDefinite
+    from harness.pronto.projection import ProjectionError
     from harness.report import Report
     options = study_options(args.tol, args.max_iter, args.fallback, args.constraints)
     out = output_dir(args.out)
@@ -197,27 +278,26 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         if args.study == "chicane":
-            try:
-                percents = [int(p) for p in args.percents.split(",")]
-            except ValueError:
-                raise ValueError(f"--percents {args.percents!r}: expected whole numbers such as 50,60,70") from None
-            study = ChicaneStudy(car=args.car, fmu=args.fmu, percents=percents, references=args.references,
+            study = ChicaneStudy(car=args.car, fmu=args.fmu, percents=parsed["percents"], references=args.references,
                                  inputs=args.inputs, options=options, plot=not args.no_plot)
             summary = run_chicane_study(study, out, counter)
         else:
             if args.centerline is not None:   # the loader's account first: the study takes minutes
                 from harness.centerline import load_centerline
                 track = load_centerline(args.centerline, axes=args.axes, closed=args.closed,
-                                        smoothing=_smoothing(args.smoothing))
+                                        smoothing=parsed["smoothing"])
                 for line in track.report.lines():
                     print(f"  {line}", flush=True)
-            study = TrackStudy(car=args.car, fmu=args.fmu, speeds=parse_speeds(args.speeds), dt=args.dt,
+            study = TrackStudy(car=args.car, fmu=args.fmu, speeds=parsed["speeds"], dt=args.dt,
                                track=args.track, last_radius=args.last_radius, start_station=args.start_station,
-                               centerline=args.centerline, axes=args.axes, smoothing=_smoothing(args.smoothing),
-                               closed=args.closed, half_width=args.half_width,
-                               variants=[v.strip() for v in args.variants.split(",") if v.strip()],
+                               centerline=args.centerline, axes=args.axes, smoothing=parsed["smoothing"],
+                               closed=args.closed, half_width=args.half_width, variants=parsed["variants"],
                                inputs=args.inputs, options=options, plot=not args.no_plot)
-            summary = run_track_study(study, out, counter)
+            try:
+                summary = run_track_study(study, out, counter)
+            except (ProjectionError, NotPositiveDefinite) as exc:
+                raise RuntimeError(f"{exc} (on the time grid --dt {args.dt:g} s: a finer grid, e.g. the default "
+                                   f"0.05 s, resolves the car's dynamics better)") from exc
     finally:
         counter.close()
     summary["wall_seconds"] = time.perf_counter() - t0
