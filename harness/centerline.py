@@ -435,8 +435,8 @@ class CenterlineReport:
                        f"points' own ({self.points_max_abs_curvature_1_m:.4f} 1/m, "
                        + (f"median of {CURVATURE_MEDIAN_POINTS} three-point circles" if self.points_curvature_median
                           else "the largest three-point circle") + "): a smooth spline overshoots where the given "
-                       f"curvature jumps (a straight meeting an arc, an S changing direction), and the desired "
-                       f"lateral acceleration v^2 kappa follows it")
+                       "curvature jumps (a straight meeting an arc, an S changing direction), and the desired "
+                       "lateral acceleration v^2 kappa follows it")
         out += [f"warning: {w}" for w in self.warnings]
         return out
 
