@@ -33,14 +33,30 @@ so that the curvature is twice continuously differentiable) in chord-length para
 closed centreline (scipy.interpolate.splprep, per=1). `smoothing` is the RMS distance [m] the spline
 may keep from the points (scipy's bound on the sum of squared residuals is then
 s = n_points * smoothing^2); `spline_s` gives scipy's s directly instead; smoothing=0 interpolates.
-The default, smoothing="auto", uses the points' own noise level (`estimate_noise`: the robust spread
-of their fifth differences). On the hairpin circuit with noise of 1 to 20 cm added to the points
+The default, smoothing="auto", uses the points' own noise level (`choose_auto_smoothing`): the robust
+spread of their fifth differences (`estimate_noise`), but at least the noise of the file's own rounding
+(`coordinate_resolution` / sqrt(12): exact points 1 m apart rounded to the millimetre have mostly zero
+fifth differences, an estimate of 0, and interpolating them puts the rounding, amplified as
+1/spacing^2, into the curvature: on a stadium oval of R 40 m the curvature inside the arcs rippled
+0.0224-0.0276 1/m interpolated, 0.0248-0.0251 with the rounding's 0.29 mm). The estimate is not used
+when it measures the track's shape instead of noise: with fewer than AUTO_MIN_POINTS (30) points, or
+when the estimate from every other point is more than AUTO_SCALE_RATIO (2) times the one from all
+points (independent noise is the same at any spacing, the shape grows with it); the spline then
+interpolates within the rounding and the report's warnings say why (a 200 m square given as 8 points:
+the estimate was 28 m, its corners). On the hairpin circuit with noise of 1 to 20 cm added to the points
 (benchmarks/centerline_smoothing.py, seed 7) the estimate came within 9 % of the noise, and the
 curvature's RMS error was 2.6 to 10 times smaller than with interpolation and at most 1.2 times that
 of the best of 26 fixed settings; on the clean file the estimate is 0.4 mm (the file rounds to the
 millimetre), so the fit nearly interpolates. scipy places the knots itself
 (as few as the bound allows), so a smoothing larger than the noise ripples the curvature: judge it
-with `plot_centerline`.
+with `plot_centerline`. Where the given curvature jumps (a straight meeting an arc, an S changing
+direction) any smooth spline overshoots it over about a metre: 9 % on the R 40 m oval, 17 % where two
+R 15 m arcs meet; the report says so above CURVATURE_OVERSHOOT_NOTE (5 %), against the points' own
+curvature (`_curvature_overshoot`).
+
+A smoothed path further from a given point than the track's width on that side (the smoothed
+centreline outside the given track) raises CenterlineError naming the row, the station and the
+deviation; without widths a deviation above DEVIATION_WARNING_M (0.5 m) is a warning.
 The spline is resampled at a uniform station step `ds` into a Path whose heading and curvature are
 the spline's exact derivatives: kappa = (x' y'' - y' x'') / |r'|^3 in the north-east frame. The
 track widths are interpolated linearly by station between the rows (periodically on a closed track).
@@ -50,7 +66,8 @@ row: a missing or empty file, a missing column, too few points, a cell that is n
 finite, a negative width, two consecutive points at the same place, a centreline that crosses itself.
 
 `track_limits(track, X)` says whether a trajectory (rear contact point X[:, 0] north, X[:, 1] east)
-stays within the track widths, and where it does not. `plot_centerline` draws the track from above
+stays within the track widths, measured from the given points' centreline (not the smoothed one), and
+where it does not. `plot_centerline` draws the track from above
 and the curvature against station (the raw three-point curvature of the given points and the
 smoothed one) so that the smoothing can be judged.
 """
@@ -435,7 +452,8 @@ class CenterlineReport:
                        f"points' own ({self.points_max_abs_curvature_1_m:.4f} 1/m, "
                        + (f"median of {CURVATURE_MEDIAN_POINTS} three-point circles" if self.points_curvature_median
                           else "the largest three-point circle") + "): a smooth spline overshoots where the given "
-                       "curvature jumps (a straight meeting an arc, an S changing direction), and the desired "
+                       "curvature jumps (a straight meeting an arc, an S changing direction) or a corner has few "
+                       "points, and the desired "
                        "lateral acceleration v^2 kappa follows it")
         out += [f"warning: {w}" for w in self.warnings]
         return out
