@@ -51,6 +51,7 @@ def test_bad_track_options_exit_2_before_any_work(tmp_path, capsys, args, expect
     (["--percents", "50,120"], "120 is not a percentage"),
     (["--percents", "5x"], "expected whole numbers"),
     (["--percents", "50,50"], "appears twice"),
+    (["--percents", "50,55"], "no chicane reference trace for 55 %"),
     (["--tol", "nan"], "--tol nan:"),
     (["--max-iter", "-1"], "--max-iter -1:"),
 ])

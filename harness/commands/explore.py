@@ -7,6 +7,7 @@ import argparse
 import json
 import math
 import time
+from pathlib import Path
 
 from harness.commands.common import FMU_HELP, output_dir
 
@@ -219,6 +220,13 @@ def check_options(args: argparse.Namespace) -> dict:
     parsed: dict = {}
     if args.study == "chicane":
         parsed["percents"] = _percents(args.percents)
+        from harness.crosscheck import default_reference_dir
+        root = default_reference_dir() if args.references is None else Path(args.references)
+        missing = [p for p in parsed["percents"] if not (root / f"chicane_{p:03d}" / f"chicane_{p:03d}_ref.csv").is_file()]
+        if missing:
+            raise ValueError(f"--percents {args.percents!r}: no chicane reference trace for {missing[0]} % "
+                             f"({root / f'chicane_{missing[0]:03d}'}); the reference cases hold chicane_050 ... "
+                             f"chicane_100 (--references names another folder)")
         return parsed
     try:
         parsed["speeds"] = parse_speeds(args.speeds)
