@@ -459,6 +459,12 @@ def corner_window(path: RoadPath, s_peak: float | None = None, fraction: float =
     return float(path.s[lo]), float(path.s[hi])
 
 
+def station_range_text(start: float, end: float) -> str:
+    """'170-180 m', or '177 m' for a range that rounds to one station (reports and terminal summaries)."""
+    a, b = f"{start:.0f}", f"{end:.0f}"
+    return f"{a} m" if a == b else f"{a}-{b} m"
+
+
 def speed_deficit(station_a: np.ndarray, v_a: np.ndarray, station_b: np.ndarray, v_b: np.ndarray,
                   threshold: float = 0.1, length: float | None = None, gap: float = 5.0) -> dict:
     """Where run a is slower than run b by more than `threshold` [m/s], compared at the same station:

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from harness.exploration import station_range_text
+
 
 def _fmt(v, digits=3):
     return "-" if v is None else (f"{v:.{digits}g}" if isinstance(v, float) else str(v))
@@ -106,7 +108,7 @@ def _track_parts(s: dict) -> list[str]:
             lim = e.get("track_limits")
             if lim is None:
                 continue
-            where = "; ".join(f'{x["station_start_m"]:.0f}-{x["station_end_m"]:.0f} m ({x["side"]}, '
+            where = "; ".join(f'{station_range_text(x["station_start_m"], x["station_end_m"])} ({x["side"]}, '
                               f'{x["max_excursion_m"]:.2f} m)' for x in lim["excursions"][:6])
             if len(lim["excursions"]) > 6:
                 where += f"; ... ({len(lim['excursions'])} in all)"
@@ -120,7 +122,7 @@ def _track_parts(s: dict) -> list[str]:
     if slower:
         rows = []
         for d in slower:
-            ranges = "; ".join(f'{r["station_start_m"]:.0f}-{r["station_end_m"]:.0f} m (max {r["max_deficit_m_s"]:.2f} '
+            ranges = "; ".join(f'{station_range_text(r["station_start_m"], r["station_end_m"])} (max {r["max_deficit_m_s"]:.2f} '
                                f'm/s at {r["station_of_max_m"]:.0f} m)' for r in d["ranges"][:8])
             if len(d["ranges"]) > 8:
                 ranges += f"; ... ({len(d['ranges'])} in all)"

@@ -110,3 +110,9 @@ def test_track_segments_refuse_a_bad_last_radius(radius, expected):
     from harness.manoeuvres import track_segments
     with pytest.raises(ValueError, match=expected.replace("(", r"\(").replace(")", r"\)").replace("+", r"\+")):
         track_segments(600.0, 300.0, last_radius=radius)
+
+
+def test_station_ranges_read_as_ranges_or_one_station():
+    from harness.exploration import station_range_text
+    assert station_range_text(170.2, 180.4) == "170-180 m"
+    assert station_range_text(177.2, 177.4) == "177 m"

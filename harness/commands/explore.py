@@ -110,6 +110,7 @@ class IterationCounter:
 
 def human_summary(summary: dict) -> list[str]:
     """A few lines for the terminal from a study's summary (the whole summary is in summary.json)."""
+    from harness.exploration import station_range_text
     variants = summary.get("variants") or [v for v in VARIANTS if v in summary]
     groups = [("", summary.get("steps"))] + [(f"{v}: ", summary.get(v)) for v in variants]
     failed = [f"{prefix}{e['name']}" for prefix, steps in groups for e in steps or [] if not e.get("converged")]
@@ -132,7 +133,7 @@ def human_summary(summary: dict) -> list[str]:
                     f"at station {lim['station_of_max_excursion_m']:.0f} m)")
             lines.append(text)
     for d in summary.get("lt_car_slower") or []:
-        where = ", ".join(f"{r['station_start_m']:.0f}-{r['station_end_m']:.0f} m" for r in d["ranges"][:5])
+        where = ", ".join(station_range_text(r["station_start_m"], r["station_end_m"]) for r in d["ranges"][:5])
         lines.append(f"  {d['name']}: LT-CAR slower than the bicycle model by up to {d['max_deficit_m_s']:.2f} m/s "
                      f"at station {d['station_of_max_deficit_m']:.0f} m"
                      + (f"; by more than {d['threshold_m_s']:g} m/s at {where}" if where else ""))
