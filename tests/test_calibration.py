@@ -33,10 +33,11 @@ def window():
 
 
 def fmu_traces(fmu_path, window: CaseData, parameters, name="fmu_made") -> CaseData:
-    """The FMU's own Co-Simulation result (inputs held, a tight internal tolerance) as measured data."""
+    """The FMU's own Co-Simulation result (inputs interpolated between the samples as `harness validate`
+    replays them, a tight internal tolerance) as measured data."""
     with CoSimulator(fmu_path) as sim:
         tr = sim.open_loop(window.time, window.inputs, window.x0, {**parameters, "cs_rel_tol": 1e-12},
-                           interpolate=False)
+                           interpolate=True)
     assert tr.failure is None
     return CaseData(name, window.time, window.inputs, window.x0, {s: tr.signals[s] for s in SIGNALS})
 
@@ -65,7 +66,7 @@ def test_cosimulation_residuals_are_the_cosimulated_signals(fmu_path, car, windo
     names = ["b_y_front", "I_zz"]
     cs = respond(str(fmu_path), car, names, made, SIGNALS, simulation="cosimulation", sensitivity_substeps=4)
     with CoSimulator(fmu_path) as sim:
-        tr = sim.open_loop(made.time, made.inputs, made.x0, car, interpolate=False)
+        tr = sim.open_loop(made.time, made.inputs, made.x0, car, interpolate=True)
     np.testing.assert_array_equal(cs.y, np.column_stack([tr.signals[s] for s in SIGNALS]))
     rk4 = respond(str(fmu_path), car, names, made, SIGNALS, simulation="rk4", substeps=8)
     scale = np.max(np.abs(rk4.dy_dp), axis=0)
@@ -105,6 +106,61 @@ def test_recovers_within_its_intervals_with_noise(fmu_path, car, truth, made):
     assert result.estimates[0].ci_high - result.estimates[0].ci_low > 1e-6 * truth["b_y_front"]
 
 
+def smooth_input_trace(fmu_path, parameters, step: float = 0.02, stop: float = 3.0) -> CaseData:
+    """A trace the FMU made with smoothly varying inputs (a steering sine from 0.5 s, a slow front-slip ramp
+    from 1.5 s) at `step` (50 Hz by default), replayed as `harness validate` replays a case: the inputs
+    interpolated linearly between the samples (CoSimulator.open_loop, fmi2SetRealInputDerivatives)."""
+    t = np.round(np.arange(0.0, stop + step / 2, step), 12)
+    delta = np.where(t > 0.5, 0.04 * np.sin(2 * np.pi * 0.6 * (t - 0.5)), 0.0)
+    kappa_front = np.where(t > 1.5, 0.004 * (t - 1.5), 0.0)
+    inputs = np.column_stack([delta, kappa_front, np.zeros_like(t)])
+    x0 = np.array([0.0, 0.0, 0.0, 20.0, 0.0, 0.0])
+    with CoSimulator(fmu_path) as sim:
+        tr = sim.open_loop(t, inputs, x0, {**parameters, "cs_rel_tol": 1e-12}, interpolate=True)
+    assert tr.failure is None
+    return CaseData("smooth_inputs", t, inputs, x0, {s: tr.signals[s] for s in SIGNALS})
+
+
+@pytest.mark.parametrize("simulation", ["cosimulation", "rk4"])
+def test_recovers_the_parameters_of_a_trace_with_smoothly_varying_inputs(fmu_path, car, simulation):
+    """The inputs of a trace are interpolated between its samples in the calibration's simulation and
+    sensitivities as in the validation (each RK4 stage at the interpolation's value at its time): a trace
+    the FMU made that way gives its true I_zz and d_y_rear back, and the 95 % interval, with a little
+    noise on the data, holds them. Holding each sample over its interval instead (the calibration before)
+    put I_zz 2.5 % off with an interval of +-0.15 % (an audit's imported FMU trace)."""
+    truth = {**car, "I_zz": 1.1 * car["I_zz"], "d_y_rear": 0.95 * car["d_y_rear"]}
+    clean = smooth_input_trace(fmu_path, truth)
+    names = ["I_zz", "d_y_rear"]
+    result = calibrate(build_problem(str(fmu_path), [clean], car, names, simulation=simulation))
+    for e in result.estimates:
+        # the Co-Simulation residuals are the maker's own run; the RK4 map (8 steps per 0.02 s) differs from
+        # it by its truncation error, ~1e-9 relative
+        assert abs(e.value / truth[e.name] - 1) < (1e-7 if simulation == "cosimulation" else 1e-5), (e.name, e.value)
+    rng = np.random.default_rng(20261215)
+    noisy = CaseData("smooth_noisy", clean.time, clean.inputs, clean.x0,
+                     {s: v + 0.002 * np.mean(np.abs(v)) * rng.standard_normal(len(v)) for s, v in clean.data.items()})
+    result = calibrate(build_problem(str(fmu_path), [noisy], car, names, simulation=simulation))
+    for e in result.estimates:
+        assert e.ci_low <= truth[e.name] <= e.ci_high, (e.name, e.ci_low, truth[e.name], e.ci_high)
+        assert e.ci_high - e.ci_low < 0.02 * truth[e.name], (e.name, e.ci_low, e.ci_high)
+
+
+def test_a_case_is_fitted_on_its_own_step(fmu_path):
+    """case_data samples a case on its StepSize (the _ref.opt file; 0.02 s for the synthetic fixture), not
+    on a fixed 0.01 s grid whose extra samples would be interpolated data."""
+    from pathlib import Path
+
+    from harness.calibration.problem import case_step
+    from harness.crosscheck import read_case
+    case = read_case(Path(__file__).parent / "fixtures" / "synthetic_sine")
+    assert case.options["StepSize"] == 0.02 and case_step(case) == 0.02
+    data = case_data(case)
+    np.testing.assert_allclose(np.diff(data.time), 0.02, atol=1e-12)
+    assert np.allclose(np.diff(case_data(case, step=0.01).time), 0.01)
+    with pytest.raises(CalibrationError, match=r"--window 20 30 leaves nothing of the case, which runs from 0 s to 6 s"):
+        case_data(case, start=20.0, stop=30.0)
+
+
 def test_sensitivities_equal_differences_of_whole_simulations(fmu_path, car, made):
     names = ["b_y_front", "I_zz"]
     r = respond(str(fmu_path), car, names, made, SIGNALS)
@@ -126,13 +182,14 @@ def test_sensitivities_equal_differences_of_whole_simulations(fmu_path, car, mad
 
 def test_the_sensitivity_kernel_equals_the_recursion_of_the_one_step_jacobians(fmu_path, car, made):
     """pk_sensitivities (S_{k+1} = F_x S_k + F_p in one C pass, F_x S_k seeded by S_k's columns) against the
-    same recursion built from pk_linearize's full one-step Jacobians and pk_increment_all's differences."""
+    same recursion built from pk_linearize's full one-step Jacobians and pk_increment_all's differences
+    (PRONTO's kernels, which hold the input over a step: the inputs are held here, U1 not given)."""
     from harness.calibration.sensitivity import _loaded, _model, _rollout, substep_grid
     from harness.fmi import STATE_NAMES
     names = ["b_y_front", "I_zz"]
     loaded = _loaded(str(fmu_path))
     base = _model(loaded, car)
-    h, U = substep_grid(made.time, made.inputs, 2)
+    h, U, _ = substep_grid(made.time, made.inputs, 2)
     X = _rollout(base, h, made.x0, U)[:-1]
     dp = np.array([1e-5 * car[n] for n in names])
     perturbed = [_model(loaded, {**car, n: car[n] + sign * d}, 1 + 2 * i + j)

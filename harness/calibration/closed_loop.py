@@ -110,9 +110,10 @@ class ClosedLoopCase:
         return cls(case, driven_axle, np.asarray(ref["x"][keep], float), np.asarray(ref["y"][keep], float))
 
 
-def closed_loop_data(case, step: float = 0.01, stop: float | None = None) -> CaseData:
+def closed_loop_data(case, step: float | None = None, stop: float | None = None) -> CaseData:
     """A reference case as the closed-loop calibration sees it: the reference on the communication grid
-    from its StartTime (where its driver starts) to `stop`, and a zero path error to fit."""
+    (of `step`, by default the case's StepSize: problem.case_step) from its StartTime (where its driver
+    starts) to `stop`, and a zero path error to fit."""
     from harness.calibration.problem import case_data
     data = case_data(case, step, None, stop)
     return CaseData(data.name, data.time, data.inputs, data.x0, {**data.data, PATH_ERROR: np.zeros(len(data.time))},

@@ -43,13 +43,28 @@ LOOPS = ("open", "closed")
 NOT_CALIBRATED = ("g", "v_min", "det_tolerance", "cs_rel_tol", "cs_max_step", "variant", "loss_function_form")
 
 
-def case_data(case, step: float = 0.01, start: float | None = None, stop: float | None = None) -> CaseData:
+def case_step(case) -> float:
+    """The communication step a case is fitted on: its own StepSize (the _ref.opt file), or, where that
+    is 0 (not given), harness.cosim.DEFAULT_STEP (0.01 s, `harness validate`'s default step)."""
+    from harness.cosim import DEFAULT_STEP
+    step = float(case.options.get("StepSize", 0.0) or 0.0)
+    return step if step > 0 else DEFAULT_STEP
+
+
+def case_data(case, step: float | None = None, start: float | None = None, stop: float | None = None) -> CaseData:
     """A reference case (harness.crosscheck.Case) as measured traces: the reference sampled on the
-    communication grid, its inputs there, its state at the window's start."""
+    communication grid (of `step`, by default the case's own StepSize, case_step), its inputs there, its
+    state at the window's start. A window (start, stop) is clipped to the case's [StartTime, StopTime];
+    CalibrationError if nothing of it is left."""
     from harness.cosim import communication_grid, resample_inputs
     t0 = case.start_time if start is None else max(start, case.start_time)
     t1 = case.stop_time if stop is None else min(stop, case.stop_time)
-    grid = communication_grid(t0, t1, step)
+    if not t1 > t0:
+        given = (f"--window {start:g} {stop:g}" if start is not None and stop is not None else
+                 f"the window [{t0:g}, {t1:g}] s")
+        raise CalibrationError(f"case {case.name}: {given} leaves nothing of the case, which runs from "
+                               f"{case.start_time:g} s to {case.stop_time:g} s")
+    grid = communication_grid(t0, t1, case_step(case) if step is None else step)
     ref = case.reference
     data = {n: np.interp(grid, ref.time, ref[n]) for n in ref.columns if n != "time"}
     x0 = np.array([float(np.interp(t0, ref.time, ref[n])) for n in STATE_NAMES])

@@ -3,7 +3,9 @@ with respect to the calibrated parameters, along the trajectory.
 
 The model is the FMU's Model Exchange right-hand side f(x, u; p), discretized by classical RK4
 (harness.pronto.FmiModel, C kernels) with `substeps` steps per communication interval and the measured
-inputs held over each interval (zero-order hold, as harness.cosim.simulate_cosimulation replays them).
+inputs interpolated linearly between the samples, as `harness validate` replays them (CoSimulator.open_loop
+with fmi2SetRealInputDerivatives, the FMU's Co-Simulation ramping each input over the interval): each RK4
+step sees the interpolation at its start, midpoint and end (its stages' times t, t + h/2, t + h).
 
 Forward sensitivities S_j = dx_j/dp of the discrete trajectory x_{j+1} = F(x_j, u_j; p):
 
@@ -61,7 +63,7 @@ class CaseData:
 
     name: str
     time: np.ndarray                 # communication points (the samples compared)
-    inputs: np.ndarray               # (len(time), 3) delta, kappa_front, kappa_rear, held over each interval
+    inputs: np.ndarray               # (len(time), 3) delta, kappa_front, kappa_rear, interpolated linearly between
     x0: np.ndarray                   # measured state at time[0]
     data: dict[str, np.ndarray]      # measured signal name -> (len(time),)
     provenance: dict[str, object] = field(default_factory=dict)
@@ -153,12 +155,19 @@ def _model(fmu: LoadedFmu, parameters: Mapping[str, float], slot: int = 0):
     return model
 
 
-def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[np.ndarray, np.ndarray]:
-    """RK4 step lengths and inputs: each communication interval cut into `substeps` equal steps, its
-    input held."""
+def substep_grid(time: np.ndarray, inputs: np.ndarray, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """RK4 step lengths and the inputs at each step's start and end: each communication interval cut into
+    `substeps` equal steps, the inputs interpolated linearly between the interval's two samples (what the
+    FMU's Co-Simulation does with the input derivatives `harness validate` sets), so a step's stages see
+    that interpolation at its start, midpoint and end (FmiModel.step_all with U1)."""
     h = np.repeat(np.diff(time) / substeps, substeps)
-    U = np.repeat(inputs[:-1], substeps, axis=0)
-    return np.ascontiguousarray(h), np.ascontiguousarray(U)
+    frac = np.arange(substeps + 1) / substeps              # the steps' ends within an interval
+    du = np.diff(inputs, axis=0)                           # (n - 1, 3)
+    at = inputs[:-1, None, :] + frac[None, :, None] * du[:, None, :]   # (n - 1, substeps + 1, 3)
+    at[:, -1, :] = inputs[1:]                              # the interval's end exactly its sample
+    U0 = at[:, :-1, :].reshape(-1, inputs.shape[1])
+    U1 = at[:, 1:, :].reshape(-1, inputs.shape[1])
+    return np.ascontiguousarray(h), np.ascontiguousarray(U0), np.ascontiguousarray(U1)
 
 
 SENSITIVITY_STEP = 0.01   # s: the longest RK4 step of the sensitivities' map by default with Co-Simulation residuals
@@ -182,8 +191,8 @@ def respond(fmu: str, parameters: Mapping[str, float], names: Sequence[str], cas
     """The response of one case for one parameter set (a picklable task for an executor).
 
     simulation: where the residuals' signals come from. "cosimulation": the FMU's own Co-Simulation
-    (fmi2DoStep through the C replay loop, the inputs held over each interval as in the RK4 path; `harness
-    validate` replays them interpolated instead, fmi2SetRealInputDerivatives), with the
+    (fmi2DoStep through the C replay loop, the inputs interpolated linearly between the samples with
+    fmi2SetRealInputDerivatives, as `harness validate` replays them and as the RK4 path ramps them), with the
     sensitivities of the RK4 map of `sensitivity_substeps` steps per interval restarted at each
     communication point of that trajectory (their error, the RK4 map's against the Co-Simulation's, ~1e-9
     at 4 steps, changes a Gauss-Newton step, not the optimum); `substeps` is then unused. "rk4": the RK4
@@ -249,8 +258,12 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
         # the residuals from the FMU's own Co-Simulation (fmi2DoStep, the C replay loop): the signals the
         # validation compares; the sensitivities below from the RK4 map of the Model Exchange interface
         if cached is None:
-            tr = _cosimulator(loaded, out_names).open_loop(case.time, case.inputs, case.x0, parameters,
-                                                           interpolate=False)
+            sim = _cosimulator(loaded, out_names)
+            if not sim.can_interpolate:
+                raise FmuError(f"{loaded.path}: the FMU cannot interpolate inputs (canInterpolateInputs), which the "
+                               f"calibration's Co-Simulation needs to replay the samples as the validation does; "
+                               f"use --simulation rk4")
+            tr = sim.open_loop(case.time, case.inputs, case.x0, parameters, interpolate=True)
             if tr.failure:
                 return CaseResponse(case.name, signals, None, None, failure=f"case {case.name}: {tr.failure}")
             cached = (np.column_stack([tr.signals[n] for n in STATE_NAMES]),
@@ -258,8 +271,8 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
         Xc, Yo = cached
         X = None
     else:
-        h, U = substep_grid(case.time, case.inputs, substeps)
-        X = _rollout(model, h, case.x0, U) if cached is None else cached
+        h, U, U1 = substep_grid(case.time, case.inputs, substeps)
+        X = _rollout(model, h, case.x0, U, U1) if cached is None else cached
         Xc = X[::substeps]                     # the communication points
         Yo = model.outputs(Xc, Uc, out_names) if out_names else np.zeros((len(Xc), 0))
     y = np.column_stack([Xc[:, state_idx[s]] if s in state_idx else Yo[:, out_names.index(s)]
@@ -270,16 +283,16 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
     _TRAJECTORIES.pop(key, None)
     simulated = evaluations == 1
     if X is None:     # the RK4 map with sens_substeps steps per interval, restarted at each CS point
-        h, U, X = _substep_points(model, case, Xc, sens_substeps)
+        h, U, U1, X = _substep_points(model, case, Xc, sens_substeps)
     else:
         stride = substeps // sens_substeps
         if stride > 1:   # the coarser map, along the fine trajectory
-            h, X, U = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
-                       np.ascontiguousarray(U[::stride]))
+            h, X, U, U1 = (np.ascontiguousarray(h.reshape(-1, stride).sum(axis=1)), np.ascontiguousarray(X[::stride]),
+                           np.ascontiguousarray(U[::stride]), np.ascontiguousarray(U1[stride - 1::stride]))
     npar = len(names)
     if exact and model.exact_parameter_derivatives and npar <= 32:
         # S_{j+1} = F_x S_j + F_p and dy/dp = g_x S + g_p exactly, one FMU call per RK4 stage (or point)
-        S = model.exact_sensitivities(h, X[:-1], U, names)[::sens_substeps]   # (n_c, nx, npar)
+        S = model.exact_sensitivities(h, X[:-1], U, names, U1=U1)[::sens_substeps]   # (n_c, nx, npar)
         dy = np.empty((len(Xc), len(signals), npar))
         if out_names:
             _, dYo = model.output_sensitivities(Xc, Uc, out_names, S, names)
@@ -295,7 +308,7 @@ def _respond(loaded: LoadedFmu, parameters: dict[str, float], names: tuple[str, 
             perturbed.append(_model(loaded, {**parameters, name: p0 + sign * d}, slot))
             slot += 1
     # S_{j+1} = F_x S_j + F_p along the trajectory, one C pass (FmiModel.sensitivities)
-    S = model.sensitivities(h, X[:-1], U, perturbed, dp, central=central)[::sens_substeps]  # (n_c, nx, npar)
+    S = model.sensitivities(h, X[:-1], U, perturbed, dp, central=central, U1=U1)[::sens_substeps]  # (n_c, nx, npar)
     evaluations += len(perturbed)
     if out_names:
         Gx = model.output_jacobian(Xc, Uc, out_names)[:, :, :len(STATE_NAMES)]
@@ -336,18 +349,20 @@ def forget_trajectories() -> None:
     _TRAJECTORIES.clear()
 
 
-def _substep_points(model, case: CaseData, Xc: np.ndarray, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(h, U, X) of the RK4 map with `substeps` steps per communication interval started afresh at each
+def _substep_points(model, case: CaseData, Xc: np.ndarray,
+                    substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(h, U, U1, X) of the RK4 map with `substeps` steps per communication interval started afresh at each
     communication point Xc[k] (a Co-Simulation trajectory): X[k * substeps] = Xc[k], the points between by
-    RK4 steps from there (all intervals at once, one C pass per substep)."""
-    h, U = substep_grid(case.time, case.inputs, substeps)
+    RK4 steps from there (all intervals at once, one C pass per substep), the inputs ramping as substep_grid."""
+    h, U, U1 = substep_grid(case.time, case.inputs, substeps)
     n = len(case.time) - 1
     X = np.empty((n * substeps + 1, Xc.shape[1]))
     X[::substeps] = Xc
-    hc, uc = h[::substeps], U[::substeps]
+    hc = h[::substeps]
     for j in range(1, substeps):
-        X[j::substeps] = model.step_all(hc, np.ascontiguousarray(X[j - 1::substeps][:n]), uc)
-    return h, U, X
+        X[j::substeps] = model.step_all(hc, np.ascontiguousarray(X[j - 1::substeps][:n]),
+                                        np.ascontiguousarray(U[j - 1::substeps]), np.ascontiguousarray(U1[j - 1::substeps]))
+    return h, U, U1, X
 
 
 _COSIMULATORS: dict[tuple, object] = {}
@@ -384,10 +399,10 @@ def _with_time(message: str, case: CaseData, substeps: int) -> str:
     return f"the model refused the step from t = {t:.4g} s: {message}"
 
 
-def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """x_{j+1} = F(x_j, u_j), sequentially in C (FmiModel.simulate: the same RK4 steps as PRONTO's
-    projection with zero feedback gain, each held input set once)."""
-    return model.simulate(h, np.asarray(x0, float), U)
+def _rollout(model, h: np.ndarray, x0: np.ndarray, U: np.ndarray, U1: np.ndarray | None = None) -> np.ndarray:
+    """x_{j+1} = F(x_j, u_j), sequentially in C (FmiModel.simulate: RK4 steps, the inputs ramping from U[j]
+    to U1[j] over step j, or held when U1 is None)."""
+    return model.simulate(h, np.asarray(x0, float), U, U1)
 
 
 def relative_mismatch(a: np.ndarray, b: np.ndarray) -> float:

@@ -13,7 +13,12 @@
  * one-step map against instances with one parameter perturbed.
  *
  * The discretization: x_{k+1} = F(x_k, u_k; h_k), one classical RK4 step
- * with the input held constant over [t_k, t_{k+1}).
+ * with the input held constant over [t_k, t_{k+1}). The calibration's entry
+ * points (pk_step_all, pk_simulate, pk_sensitivities, pk_sensitivities_exact)
+ * take an optional second input array U1: the input at the step's end, the
+ * input then ramping linearly from U[k] to U1[k] over the step (the FMU's
+ * Co-Simulation with fmi2SetRealInputDerivatives), so the stages see
+ * U[k], (U[k] + U1[k]) / 2, the same, U1[k]; NULL holds U[k] (PRONTO's use).
  *
  * Every entry point returns 0 on success, or 1 + k where k is the grid index
  * at which the FMU refused an evaluation (status > fmi2Warning) or gave a
@@ -97,19 +102,38 @@ static int eval_dfx(const pk_ctx *c, const double *seed, double *df)
     return finite_all(df, c->nx) ? 0 : -1;
 }
 
-/* One RK4 step; the stage points are kept in xs (4 x nx) for derivatives. */
-static int rk4_step(const pk_ctx *c, const double *x, const double *u, double h, double *xn, double *xs, double *ks)
+/* The input of RK4 stage s of a step from u0 (its start) to u1 (its end; NULL: u0 held): u0, the
+ * midpoint (twice), u1. Returns u0, u1 or mid (filled). */
+static const double *stage_input(int nu, const double *u0, const double *u1, int s, double *mid)
+{
+    if (!u1 || s == 0) return u0;
+    if (s == 3) return u1;
+    for (int j = 0; j < nu; j++) mid[j] = 0.5 * (u0[j] + u1[j]);
+    return mid;
+}
+
+/* One RK4 step, the input ramping from u0 to u1 (NULL: held); the stage points are kept in xs (4 x nx)
+ * for derivatives. */
+static int rk4_step_ramp(const pk_ctx *c, const double *x, const double *u0, const double *u1, double h, double *xn,
+                         double *xs, double *ks)
 {
     int nx = c->nx;
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
+    double mid[PK_MAX];
     for (int s = 0; s < 4; s++) {
         double *xp = xs + s * nx;
         for (int i = 0; i < nx; i++) xp[i] = x[i] + (s ? frac[s] * h * ks[(s - 1) * nx + i] : 0.0);
-        if (eval_f(c, xp, u, ks + s * nx)) return -1;
+        if (eval_f(c, xp, stage_input(c->nu, u0, u1, s, mid), ks + s * nx)) return -1;
     }
     for (int i = 0; i < nx; i++)
         xn[i] = x[i] + h / 6.0 * (ks[i] + 2.0 * ks[nx + i] + 2.0 * ks[2 * nx + i] + ks[3 * nx + i]);
     return finite_all(xn, nx) ? 0 : -1;
+}
+
+/* One RK4 step with the input held; the stage points are kept in xs (4 x nx) for derivatives. */
+static int rk4_step(const pk_ctx *c, const double *x, const double *u, double h, double *xn, double *xs, double *ks)
+{
+    return rk4_step_ramp(c, x, u, NULL, h, xn, xs, ks);
 }
 
 /* The stage derivatives k_s and their tangents dk (stage, column, row) of one RK4 step through the FMU's
@@ -194,12 +218,14 @@ static int rk4_vjp(const pk_ctx *c, const double *x, const double *u, double h, 
 
 /* ---------------------------------------------------------------- batched */
 
-/* Xn[k] = F(X[k], U[k]; h[k]), k < n */
-int pk_step_all(const pk_ctx *c, int n, const double *h, const double *X, const double *U, double *Xn)
+/* Xn[k] = F(X[k], U[k]; h[k]), k < n; with U1 (non-NULL) the input ramps from U[k] to U1[k] over step k */
+int pk_step_all(const pk_ctx *c, int n, const double *h, const double *X, const double *U, const double *U1,
+                double *Xn)
 {
     double xs[4 * PK_MAX], ks[4 * PK_MAX];
     for (int k = 0; k < n; k++)
-        if (rk4_step(c, X + k * c->nx, U + k * c->nu, h[k], Xn + k * c->nx, xs, ks)) return 1 + k;
+        if (rk4_step_ramp(c, X + k * c->nx, U + k * c->nu, U1 ? U1 + k * c->nu : NULL, h[k], Xn + k * c->nx, xs, ks))
+            return 1 + k;
     return 0;
 }
 
@@ -228,7 +254,8 @@ int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const
 
 /* Forward sensitivities of an RK4 trajectory with respect to npar parameters, in one pass:
  *   S_{k+1} = F_x(x_k, u_k) S_k + F_p(x_k, u_k),  S_0 = 0,  k < n,
- * S (n + 1, nx, npar) row major, X the n + 1 points the map is linearized along (inputs U[k] held).
+ * S (n + 1, nx, npar) row major, X the n + 1 points the map is linearized along (inputs U[k] held, or with
+ * U1 non-NULL ramping from U[k] to U1[k] over step k: the stages see the ramp's values, rk4_step_ramp).
  * F_x S_k is the chain rule through the four stages with fmi2GetDirectionalDerivative seeded by the
  * npar columns of S_k (tangent of stage s: S_k + c_s h dk_{s-1}), so each stage point costs one f and
  * npar directional derivatives, not nx + nu. F_p is a difference of the RK4 increment F - x (summed
@@ -237,9 +264,10 @@ int pk_linearize(const pk_ctx *c, int n, const double *h, const double *X, const
  * central: (D(pc[2a]) - D(pc[2a + 1])) / (2 dp[a]), pc[2a] at p + dp, pc[2a + 1] at p - dp.
  * Returns 0, or 1 + k at a refusal at grid index k (by the base or a perturbed instance). */
 int pk_sensitivities(const pk_ctx *c, const pk_ctx *pc, int npar, int central, const double *dp, int n,
-                     const double *h, const double *X, const double *U, double *S)
+                     const double *h, const double *X, const double *U, const double *U1, double *S)
 {
     int nx = c->nx;
+    double mid[PK_MAX];
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
     static const double w[4] = {1.0, 2.0, 2.0, 1.0};
     double y[PK_MAX], ks[4 * PK_MAX], seed[PK_MAX], xs[4 * PK_MAX], kp[4 * PK_MAX], xn[PK_MAX];
@@ -249,10 +277,12 @@ int pk_sensitivities(const pk_ctx *c, const pk_ctx *pc, int npar, int central, c
     memset(S, 0, sizeof(double) * (size_t)nx * (size_t)npar);
     for (int k = 0; k < n; k++) {
         const double *x = X + (size_t)k * nx, *u = U + (size_t)k * c->nu, *Sk = S + (size_t)k * nx * npar;
+        const double *u1 = U1 ? U1 + (size_t)k * c->nu : NULL;
         double *Sn = S + (size_t)(k + 1) * nx * npar, hk = h[k];
         for (int s = 0; s < 4; s++) {
             for (int i = 0; i < nx; i++) y[i] = x[i] + (s ? frac[s] * hk * ks[(s - 1) * nx + i] : 0.0);
-            if (eval_f(c, y, u, ks + s * nx)) return 1 + k;   /* leaves the stage point set */
+            /* leaves the stage point set */
+            if (eval_f(c, y, stage_input(c->nu, u, u1, s, mid), ks + s * nx)) return 1 + k;
             for (int a = 0; a < npar; a++) {
                 const double *prev = s ? dk + ((s - 1) * npar + a) * nx : NULL;
                 for (int i = 0; i < nx; i++) seed[i] = Sk[i * npar + a] + (prev ? frac[s] * hk * prev[i] : 0.0);
@@ -261,11 +291,11 @@ int pk_sensitivities(const pk_ctx *c, const pk_ctx *pc, int npar, int central, c
         }
         for (int a = 0; a < npar; a++) {
             const pk_ctx *cp = central ? pc + 2 * a : pc + a;
-            if (rk4_step(cp, x, u, hk, xn, xs, kp)) return 1 + k;
+            if (rk4_step_ramp(cp, x, u, u1, hk, xn, xs, kp)) return 1 + k;
             for (int i = 0; i < nx; i++)
                 dplus[i] = hk / 6.0 * (kp[i] + 2.0 * kp[nx + i] + 2.0 * kp[2 * nx + i] + kp[3 * nx + i]);
             if (central) {
-                if (rk4_step(pc + 2 * a + 1, x, u, hk, xn, xs, kp)) return 1 + k;
+                if (rk4_step_ramp(pc + 2 * a + 1, x, u, u1, hk, xn, xs, kp)) return 1 + k;
                 for (int i = 0; i < nx; i++)
                     dminus[i] = hk / 6.0 * (kp[i] + 2.0 * kp[nx + i] + 2.0 * kp[2 * nx + i] + kp[3 * nx + i]);
             } else {
@@ -287,10 +317,12 @@ int pk_sensitivities(const pk_ctx *c, const pk_ctx *pc, int npar, int central, c
  * direction a moves parameter vr_p[a] by 1 and the stage point by its tangent, so one call per stage gives
  *   dk_s[:, a] = f_x(y_s, u) (S_k[:, a] + c_s h dk_{s-1}[:, a]) + f_p(y_s, u)[:, a],
  * and S_{k+1} = S_k + h/6 sum_s w_s dk_s is F_x S_k + F_p to round-off (the derivative of the very RK4 map
- * that is iterated). Up to PK_VDD_MAXK parameters per call; more are taken in chunks. Returns 0, -1 on bad
+ * that is iterated). Inputs U[k] held over step k, or with U1 non-NULL ramping from U[k] to U1[k] (the stages
+ * at U[k], the midpoint, U1[k]; the inputs carry no tangent). Up to PK_VDD_MAXK parameters per call; more are
+ * taken in chunks. Returns 0, -1 on bad
  * sizes or a missing entry point, or 1 + k at a refusal at grid index k. */
 int pk_sensitivities_exact(const pk_ctx *c, int npar, const unsigned int *vr_p, int n, const double *h,
-                           const double *X, const double *U, double *S)
+                           const double *X, const double *U, const double *U1, double *S)
 {
     const int nx = c->nx, nu = c->nu, nz = nx + nu;
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
@@ -301,6 +333,7 @@ int pk_sensitivities_exact(const pk_ctx *c, int npar, const unsigned int *vr_p, 
     memset(S, 0, sizeof(double) * (size_t)nx * (size_t)npar);
     for (int k = 0; k < n; k++) {
         const double *x = X + (size_t)k * nx, *u = U + (size_t)k * nu, *Sk = S + (size_t)k * nx * npar;
+        const double *u1 = U1 ? U1 + (size_t)k * nu : NULL;
         double *Sn = S + (size_t)(k + 1) * nx * npar, hk = h[k];
         for (int a0 = 0; a0 < npar; a0 += PK_VDD_MAXK) {
             const int K = npar - a0 < PK_VDD_MAXK ? npar - a0 : PK_VDD_MAXK;
@@ -312,6 +345,8 @@ int pk_sensitivities_exact(const pk_ctx *c, int npar, const unsigned int *vr_p, 
             }
             for (int s = 0; s < 4; s++) {
                 const double *kprev = s ? ks + (s - 1) * nx : NULL, *dprev = s ? dk + (s - 1) * nx * K : NULL;
+                if (u1 && s != 2) /* the stage's input: u at s = 0, the midpoint at s = 1 (and 2), u1 at s = 3 */
+                    for (int j = 0; j < nu; j++) z[nx + j] = s == 0 ? u[j] : s == 1 ? 0.5 * (u[j] + u1[j]) : u1[j];
                 for (int i = 0; i < nx; i++) {
                     z[i] = x[i] + (s ? frac[s] * hk * kprev[i] : 0.0);
                     for (int a = 0; a < K; a++)
@@ -588,12 +623,20 @@ int pk_weighted_hessians(const pk_ctx *c, int n, const double *h, const double *
 }
 
 /* Open-loop simulation x_{k+1} = F(x_k, u_k), k < n, x_0 given in X[0] (fills X[1..n]). An input held over
- * several steps (the same U[k] as U[k-1]) is set once: the FMU keeps an input until it is set again. */
-int pk_simulate(const pk_ctx *c, int n, const double *h, const double *U, double *X)
+ * several steps (the same U[k] as U[k-1]) is set once: the FMU keeps an input until it is set again. With U1
+ * non-NULL the input ramps from U[k] to U1[k] over step k (each stage's input set, rk4_step_ramp). */
+int pk_simulate(const pk_ctx *c, int n, const double *h, const double *U, const double *U1, double *X)
 {
     const int nx = c->nx, nu = c->nu;
     static const double frac[4] = {0.0, 0.5, 0.5, 1.0};
-    double y[PK_MAX], ks[4 * PK_MAX];
+    double y[PK_MAX], ks[4 * PK_MAX], xs[4 * PK_MAX];
+    if (U1) {
+        for (int k = 0; k < n; k++)
+            if (rk4_step_ramp(c, X + (size_t)k * nx, U + (size_t)k * nu, U1 + (size_t)k * nu, h[k],
+                              X + (size_t)(k + 1) * nx, xs, ks))
+                return 1 + k;
+        return 0;
+    }
     for (int k = 0; k < n; k++) {
         const double *x = X + (size_t)k * nx, *u = U + (size_t)k * nu;
         if (nu > 0 && (k == 0 || memcmp(u, u - nu, sizeof(double) * (size_t)nu) != 0) &&

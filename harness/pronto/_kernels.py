@@ -32,12 +32,12 @@ class PkCtx(ctypes.Structure):
 
 
 _SIGNATURES = {
-    "pk_step_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),
+    "pk_step_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P], c_int),   # ..., U, U1 (NULL: held), Xn
     "pk_increment_all": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),
     "pk_linearize": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P], c_int),
-    "pk_sensitivities": ([ctypes.POINTER(PkCtx), ctypes.POINTER(PkCtx), c_int, c_int, P, c_int, P, P, P, P],
+    "pk_sensitivities": ([ctypes.POINTER(PkCtx), ctypes.POINTER(PkCtx), c_int, c_int, P, c_int, P, P, P, P, P],
                          c_int),
-    "pk_sensitivities_exact": ([ctypes.POINTER(PkCtx), c_int, ctypes.POINTER(ctypes.c_uint), c_int, P, P, P, P],
+    "pk_sensitivities_exact": ([ctypes.POINTER(PkCtx), c_int, ctypes.POINTER(ctypes.c_uint), c_int, P, P, P, P, P],
                                c_int),
     "pk_output_sensitivities": ([ctypes.POINTER(PkCtx), c_int, ctypes.POINTER(ctypes.c_uint), c_int,
                                  ctypes.POINTER(ctypes.c_uint), c_int, P, P, P, P, P], c_int),
@@ -45,7 +45,7 @@ _SIGNATURES = {
     "pk_stage_size": ([ctypes.POINTER(PkCtx)], c_int),
     "pk_linearize_stages": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),
     "pk_weighted_hessians_stages": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], None),
-    "pk_simulate": ([ctypes.POINTER(PkCtx), c_int, P, P, P], c_int),
+    "pk_simulate": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P], c_int),   # ..., U, U1 (NULL: held), X
     "pk_project": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P], c_int),
     "pk_project_constrained": ([ctypes.POINTER(PkCtx), c_int, P, P, P, P, P, P, c_int, P, P, P], c_int),
     "pk_lq_backward2": ([c_int, c_int, c_int, P, P, P, P, P, P, P, P, P, P, P, ctypes.POINTER(c_int)], c_int),

@@ -160,11 +160,14 @@ class FmiModel(DiscreteModel):
         if rc:
             raise self._fail(f"{what} at grid index {rc - 1}")
 
-    def step_all(self, h, X, U):
+    def step_all(self, h, X, U, U1=None):
+        """F(X[k], U[k]) for every k, the input held over the step, or with U1 ramping linearly from U[k] to
+        U1[k] (the stages at U[k], the midpoint, U1[k])."""
         h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
+        U1 = _end_inputs(U1, U)
         Xn = np.empty_like(X)
-        self._check(self._lib.pk_step_all(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U), ptr(Xn)),
-                    "RK4 step")
+        self._check(self._lib.pk_step_all(ctypes.byref(self._ctx), len(h), ptr(h), ptr(X), ptr(U), _ptr_or_null(U1),
+                                          ptr(Xn)), "RK4 step")
         return Xn
 
     def increment_all(self, h, X, U):
@@ -191,12 +194,15 @@ class FmiModel(DiscreteModel):
                                            ptr(Fz)), "linearization")
         return Xn, Fz
 
-    def sensitivities(self, h, X, U, perturbed: Sequence["FmiModel"], dp, central: bool = True) -> np.ndarray:
-        """S[k] = dX[k]/dp along X (n + 1 points, inputs U[k] held over step k), S[0] = 0, in one C pass:
+    def sensitivities(self, h, X, U, perturbed: Sequence["FmiModel"], dp, central: bool = True,
+                      U1=None) -> np.ndarray:
+        """S[k] = dX[k]/dp along X (n + 1 points, inputs U[k] held over step k, or with U1 ramping from U[k]
+        to U1[k] as in step_all), S[0] = 0, in one C pass:
         S_{k+1} = F_x S_k + F_p (F_x S_k by directional derivatives seeded with the columns of S_k, F_p by
         differences of the RK4 increment against `perturbed`: one instance per parameter at p + dp
         (forward), or two, at p + dp then p - dp (central)). (n + 1, nx, npar)."""
         h, X, U, dp = (np.ascontiguousarray(a, float) for a in (h, X, U, dp))
+        U1 = _end_inputs(U1, U)
         npar = len(dp)
         if len(perturbed) != (2 if central else 1) * npar:
             kind = "central" if central else "forward"
@@ -206,7 +212,7 @@ class FmiModel(DiscreteModel):
         ctxs = (PkCtx * len(perturbed))(*(m._ctx for m in perturbed))
         S = np.empty((len(h) + 1, self.nx, npar))
         rc = self._lib.pk_sensitivities(ctypes.byref(self._ctx), ctxs, npar, int(bool(central)), ptr(dp), len(h),
-                                        ptr(h), ptr(X), ptr(U), ptr(S))
+                                        ptr(h), ptr(X), ptr(U), _ptr_or_null(U1), ptr(S))
         if rc:   # the base or a perturbed instance refused: all are reset, the message says which
             where = f"sensitivities at grid index {rc - 1}"
             msgs = [m._log.last_error() for m in perturbed if m._log.errors()]
@@ -232,18 +238,20 @@ class FmiModel(DiscreteModel):
             raise ValueError(f"1 to 32 parameters, got {len(names)}")
         return (ctypes.c_uint * len(names))(*(self._vr[n] for n in names))
 
-    def exact_sensitivities(self, h, X, U, names: Sequence[str]) -> np.ndarray:
+    def exact_sensitivities(self, h, X, U, names: Sequence[str], U1=None) -> np.ndarray:
         """S[k] = dX[k]/dp for the parameters `names`, exactly: S_{k+1} = F_x S_k + F_p with the chain rule
         through the RK4 stages, one call of the FMU's vector entry point per stage for all parameters (seeds
         on the stage point and on the parameters). X the n + 1 points the map is linearized along, inputs
-        U[k] held over step k, S[0] = 0. (n + 1, nx, npar)."""
+        U[k] held over step k (or with U1 ramping from U[k] to U1[k] as in step_all), S[0] = 0.
+        (n + 1, nx, npar)."""
         if not self.exact_parameter_derivatives:
             raise FmuError(f"{self.path}: the FMU does not export ltcar_fmi2GetVectorDirectionalDerivative")
         h, X, U = (np.ascontiguousarray(a, float) for a in (h, X, U))
+        U1 = _end_inputs(U1, U)
         vrs = self._parameter_vrs(names)
         S = np.empty((len(h) + 1, self.nx, len(names)))
         self._check(self._lib.pk_sensitivities_exact(ctypes.byref(self._ctx), len(names), vrs, len(h), ptr(h), ptr(X),
-                                                     ptr(U), ptr(S)), "sensitivities")
+                                                     ptr(U), _ptr_or_null(U1), ptr(S)), "sensitivities")
         return S
 
     def output_sensitivities(self, X, U, outputs: Sequence[str], S, names: Sequence[str]):
@@ -297,13 +305,16 @@ class FmiModel(DiscreteModel):
                                          ptr(X), ptr(U)), "projection")
         return X, U
 
-    def simulate(self, h, x0, U):
+    def simulate(self, h, x0, U, U1=None):
         """The open-loop trajectory x_{k+1} = F(x_k, u_k) from x0 (inputs U[k] held over step k; an input
-        equal to the previous step's is not set again): (n + 1, nx)."""
+        equal to the previous step's is not set again; with U1 ramping from U[k] to U1[k] as in step_all):
+        (n + 1, nx)."""
         h, U = (np.ascontiguousarray(a, float) for a in (h, U))
+        U1 = _end_inputs(U1, U)
         X = np.empty((len(h) + 1, self.nx))
         X[0] = x0
-        self._check(self._lib.pk_simulate(ctypes.byref(self._ctx), len(h), ptr(h), ptr(U), ptr(X)), "simulation")
+        self._check(self._lib.pk_simulate(ctypes.byref(self._ctx), len(h), ptr(h), ptr(U), _ptr_or_null(U1), ptr(X)),
+                    "simulation")
         return X
 
     def project_constrained(self, h, x0, alpha, mu, K, u_lo, u_hi, guards):
@@ -364,3 +375,17 @@ class FmiModel(DiscreteModel):
         except FMICallException:
             raise self._fail("evaluating output derivatives") from None
         return out
+
+
+def _end_inputs(U1, U: np.ndarray):
+    """The end-of-step inputs as a C array of U's shape, or None (the inputs held)."""
+    if U1 is None:
+        return None
+    U1 = np.ascontiguousarray(U1, float)
+    if U1.shape != U.shape:
+        raise ValueError(f"end-of-step inputs U1 must have the shape of U {U.shape}, got {U1.shape}")
+    return U1
+
+
+def _ptr_or_null(a):
+    return None if a is None else ptr(a)
