@@ -161,6 +161,27 @@ def test_a_case_is_fitted_on_its_own_step(fmu_path):
         case_data(case, start=20.0, stop=30.0)
 
 
+def test_an_estimate_at_a_bound_gets_no_interval(fmu_path, car, made, truth):
+    """I_zz's truth (0.9 x the start) lies below its bounds: the fit ends at the lower bound, where the normal
+    approximation of the intervals does not hold; no interval is printed or written, and the reason is said."""
+    import io
+
+    from harness.calibration.outputs import calibrated_preset, parameters_csv, print_table
+    from harness.presets import CarPreset
+    result = calibrate(build_problem(str(fmu_path), [made], car, ["I_zz"], {"I_zz": (car["I_zz"], 1.5 * car["I_zz"])}),
+                       max_iterations=5)
+    e = result.estimates[0]
+    assert e.at_bound and e.value == car["I_zz"] and e.interval is None and "at a bound" in e.undetermined
+    out = io.StringIO()
+    print_table(result, out)
+    assert "none (at a bound)" in out.getvalue() and f"{e.ci_low:.6g}" not in out.getvalue()
+    assert "I_zz ended at its lower bound" in out.getvalue() and "no 95 % interval" in out.getvalue()
+    row = parameters_csv(result).splitlines()[1].split(",")
+    assert row[5] == row[6] == "" and row[8] == "true"
+    preset = CarPreset("bmw320i", "test", "rear", car)
+    assert calibrated_preset(result, preset)["calibration"]["estimates"][0]["ci95"] is None
+
+
 def test_sensitivities_equal_differences_of_whole_simulations(fmu_path, car, made):
     names = ["b_y_front", "I_zz"]
     r = respond(str(fmu_path), car, names, made, SIGNALS)
@@ -329,6 +350,12 @@ def test_bad_input_is_refused_clearly(fmu_path, car, window):
         build_problem(f, [window], car, ["I_zz"], {"m": (1.0, 2.0)})
     with pytest.raises(CalibrationError, match="non-calibratable.*'g'"):
         build_problem(f, [window], car, ["g"])
+    with pytest.raises(CalibrationError, match=r"^--substeps 0: the RK4 steps per communication interval must be >= 1$"):
+        build_problem(f, [window], car, ["I_zz"], substeps=0)
+    with pytest.raises(CalibrationError, match=r"^--sensitivity-substeps 0: .* must be >= 1$"):
+        build_problem(f, [window], car, ["I_zz"], sensitivity_substeps=0)
+    with pytest.raises(CalibrationError, match=r"^--substeps 4 must be a multiple of --sensitivity-substeps 3"):
+        build_problem(f, [window], car, ["I_zz"], substeps=4, sensitivity_substeps=3, simulation="rk4")
     with pytest.raises(CalibrationError, match="expected NAME=LO:HI"):
         parse_bounds(["I_zz=1000"])
     with pytest.raises(CalibrationError, match="LO < HI"):

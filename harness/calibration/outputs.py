@@ -31,18 +31,21 @@ def calibrated_preset(result: CalibrationResult, car: CarPreset) -> dict[str, ob
             "trials": lm.evaluations, "rejected_trials": lm.rejected, "refused_trials": lm.refused,
             "message": lm.message, "seconds": result.elapsed,
             "intervals": {"method": result.conf.method, "bandwidths": list(result.conf.lags)},
-            "estimates": [{"name": e.name, "value": e.value, "ci95": [e.ci_low, e.ci_high], "std": e.std,
-                           "undetermined": e.undetermined} for e in result.estimates],
+            # an estimate at a bound has no interval (ParameterEstimate.interval): null
+            "estimates": [{"name": e.name, "value": e.value, "ci95": list(e.interval) if e.interval else None,
+                           "std": e.std, "undetermined": e.undetermined} for e in result.estimates],
         },
     }
 
 
 def parameters_csv(result: CalibrationResult) -> str:
+    """One row per parameter; ci95_low and ci95_high are empty for an estimate at a bound (no interval there:
+    ParameterEstimate.interval)."""
     lines = ["name,start,value,lower_bound,upper_bound,ci95_low,ci95_high,std,at_bound,undetermined"]
     for e in result.estimates:
-        lines.append(",".join([e.name] + [f"{v:.17g}" for v in (e.start, e.value, e.lower_bound, e.upper_bound,
-                                                                e.ci_low, e.ci_high, e.std)]
-                              + [str(e.at_bound).lower(), '"' + e.undetermined + '"']))
+        ci = [f"{v:.17g}" for v in e.interval] if e.interval else ["", ""]
+        lines.append(",".join([e.name] + [f"{v:.17g}" for v in (e.start, e.value, e.lower_bound, e.upper_bound)]
+                              + ci + [f"{e.std:.17g}", str(e.at_bound).lower(), '"' + e.undetermined + '"']))
     return "\n".join(lines) + "\n"
 
 
@@ -84,8 +87,24 @@ def print_table(result: CalibrationResult, file=None) -> None:
     print(f"{'parameter':<16}{'start':>13}{'value':>13}{'95 % interval':>30}  note", file=file)
     for e in result.estimates:
         note = e.undetermined or ("at a bound" if e.at_bound else "")
-        print(f"{e.name:<16}{e.start:>13.6g}{e.value:>13.6g}   [{e.ci_low:>12.6g}, {e.ci_high:>12.6g}]  {note}", file=file)
+        ci = f"[{e.ci_low:>12.6g}, {e.ci_high:>12.6g}]" if e.interval else f"{'none (at a bound)':>28}"
+        print(f"{e.name:<16}{e.start:>13.6g}{e.value:>13.6g}   {ci}  {note}", file=file)
     print(interval_method_text(result.conf), file=file)
+    bound = at_bound_text(result)
+    if bound:
+        print(bound, file=file)
+
+
+def at_bound_text(result: CalibrationResult) -> str:
+    """Why an estimate at a bound gets no interval (empty when none is at a bound)."""
+    ends = [f"{e.name} ended at its {'lower' if abs(e.value - e.lower_bound) <= abs(e.value - e.upper_bound) else 'upper'}"
+            f" bound {e.value:.6g}" for e in result.estimates if e.at_bound]
+    if not ends:
+        return ""
+    return (f"{'; '.join(ends)}: no 95 % interval, since the normal approximation the intervals rest on holds only "
+            f"for an optimum inside the bounds. The data pushed the fit there: the traces do not determine it, "
+            f"or the model (or, closed loop, the driver) cannot reproduce them; widen --bounds only if the bound "
+            f"is not physical.")
 
 
 def fit_section_html(result: CalibrationResult) -> str:
@@ -95,8 +114,8 @@ def fit_section_html(result: CalibrationResult) -> str:
     classes = []
     for e in result.estimates:
         rows.append([esc(e.name), f"{e.start:.6g}", f"{e.value:.6g}", f"[{e.lower_bound:.4g}, {e.upper_bound:.4g}]",
-                     f"[{e.ci_low:.6g}, {e.ci_high:.6g}]",
-                     f"{100 * (e.ci_high - e.value) / abs(e.value):.3g} %" if e.value else "n/a",
+                     f"[{e.ci_low:.6g}, {e.ci_high:.6g}]" if e.interval else "none (at a bound)",
+                     f"{100 * (e.ci_high - e.value) / abs(e.value):.3g} %" if e.value and e.interval else "n/a",
                      esc(e.undetermined or ("at a bound" if e.at_bound else "determined"))])
         classes.append("fail" if e.undetermined else "")
     sens_steps = p.sensitivity_substeps or p.substeps
@@ -120,6 +139,8 @@ def fit_section_html(result: CalibrationResult) -> str:
             f"{esc(lm.message)}.</p>",
             table_html(["parameter", "start", "calibrated", "bounds", "95 % interval", "half width", "determined"],
                        rows, row_classes=classes)]
+    if at_bound_text(result):
+        html.append(f"<p>{esc(at_bound_text(result))}</p>")
     if lm.refused:
         html.append("<p>Trials the FMU refused (each cost its trial, not the calibration):</p><ul>"
                     + "".join(f"<li>{esc(r)}</li>" for r in lm.refused[:10]) + "</ul>")

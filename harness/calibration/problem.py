@@ -233,10 +233,14 @@ def build_problem(fmu: str, cases: Sequence[CaseData], car_parameters: Mapping[s
         raise CalibrationError(f"cases named twice: {names_seen}")
     weights = {c.name: weights_for(c, signals) for c in cases}
     free_grid = simulation == "cosimulation" and loop == "open"   # the RK4 map then needs no common grid
-    if substeps < 1 or (sensitivity_substeps is not None and (sensitivity_substeps < 1 or
-                                                              (not free_grid and substeps % sensitivity_substeps))):
-        raise CalibrationError(f"substeps {substeps} must be >= 1 and a multiple of the sensitivity substeps "
-                               f"{sensitivity_substeps}")
+    if substeps < 1:
+        raise CalibrationError(f"--substeps {substeps}: the RK4 steps per communication interval must be >= 1")
+    if sensitivity_substeps is not None and sensitivity_substeps < 1:
+        raise CalibrationError(f"--sensitivity-substeps {sensitivity_substeps}: the RK4 steps per communication "
+                               f"interval of the sensitivities must be >= 1")
+    if sensitivity_substeps is not None and not free_grid and substeps % sensitivity_substeps:
+        raise CalibrationError(f"--substeps {substeps} must be a multiple of --sensitivity-substeps "
+                               f"{sensitivity_substeps} (the sensitivities' RK4 map runs along the simulated one)")
     if differences not in DIFFERENCES:
         raise CalibrationError(f"parameter differences {differences!r}: expected one of {', '.join(DIFFERENCES)}")
     if parameter_derivatives not in PARAMETER_DERIVATIVES:
@@ -266,6 +270,13 @@ class ParameterEstimate:
     def at_bound(self) -> bool:
         tol = 1e-9 * max(1.0, abs(self.value))
         return abs(self.value - self.lower_bound) <= tol or abs(self.value - self.upper_bound) <= tol
+
+    @property
+    def interval(self) -> tuple[float, float] | None:
+        """The 95 % interval, or None for an estimate at a bound: the normal approximation the intervals rest
+        on holds for an optimum inside the bounds only (value +- 1.96 std would be no interval of anything
+        there, and may hold impossible values, e.g. a negative inertia)."""
+        return None if self.at_bound else (self.ci_low, self.ci_high)
 
 
 @dataclass

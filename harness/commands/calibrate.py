@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--signals", nargs="+", default=None,
                    help="fitted signals (default: " + " ".join(DEFAULT_SIGNALS) + ", and path_error with --loop closed)")
     p.add_argument("--window", nargs=2, type=float, default=None, metavar=("START", "STOP"),
-                   help="fit only this time window of each case [s]")
+                   help="fit only this time window of each case [s] (clipped to the case's StartTime and StopTime)")
     p.add_argument("--simulation", choices=("cosimulation", "rk4"), default="cosimulation",
                    help="open loop: cosimulation (default), the residuals from the FMU's own Co-Simulation with "
                         "the inputs held over each interval (sensitivities from the RK4 map of "
@@ -112,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     fmu = str(args.fmu or default_fmu_path())
     load_cases(args.holdout, args.reference_dir) if args.holdout else None   # bad names fail before the fit
     start, stop = args.window or (None, None)
+    if args.window and not stop > start:
+        raise ValueError(f"--window {start:g} {stop:g}: STOP must exceed START")
     fitted = load_cases(args.cases, args.reference_dir)
     signals = args.signals or list(DEFAULT_SIGNALS) + (["path_error"] if args.loop == "closed" else [])
     closed = None
