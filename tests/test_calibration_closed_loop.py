@@ -176,3 +176,29 @@ def test_closed_loop_cases_in_worker_processes_equal_serial(fmu_path, car, case,
     finally:
         ex.close()
     assert np.array_equal(serial[0], parallel[0]) and np.array_equal(serial[1], parallel[1])
+
+
+def test_a_reconstructed_driver_that_does_not_steer_as_the_trace_is_reported(fmu_path, car, window, spec, tmp_path,
+                                                                              capsys):
+    """A closed-loop fit assumes the case's driver drove the trace. dlc_080's driver (the reference's) steers as
+    its trace with the preset (2 % rms off over 0-3 s); the synthetic fixture was driven by a steering sine,
+    open loop, and the driver reconstructed along its trajectory steers ~20 % off even with its own car (an
+    imported FMU trace: 43 %, where the fit walked I_zz to its bound): the command says so before and after its
+    table."""
+    from pathlib import Path
+
+    from harness.calibration.closed_loop import steering_mismatch
+    from harness.crosscheck import read_case
+    assert steering_mismatch(str(fmu_path), car, window, spec, 4) < 0.05
+    directory = Path(__file__).parent / "fixtures" / "synthetic_sine"
+    synthetic = read_case(directory)
+    adams = resolve_car("adams")
+    m = steering_mismatch(str(fmu_path), adams.parameters, closed_loop_data(synthetic, stop=3.0),
+                          ClosedLoopCase.of(synthetic, adams.driven_axle), 4)
+    assert m > 0.15, m
+    assert main(["calibrate", "--loop", "closed", "--cases", str(directory), "--car", "adams", "--parameters", "I_zz",
+                 "--window", "0", "2", "--max-iterations", "1", "--substeps", "2", "--workers", "1",
+                 "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("warning: case synthetic_sine is not a documented manoeuvre") == 2, out
+    assert "steers" in out and "use --loop open" in out

@@ -263,6 +263,29 @@ def simulate(model, ctl, time: np.ndarray, x0: np.ndarray, substeps: int) -> Clo
     return ClosedLoopRun(np.asarray(time, float), X, U, rate, loads, memory, Xf, substeps)
 
 
+def steering_mismatch(fmu: str, parameters: Mapping[str, float], case: CaseData, spec: ClosedLoopCase,
+                      substeps: int = 8) -> float:
+    """How far the case's driver, driving the car `parameters` closed loop, steers from the trace's recorded
+    steering: rms(delta_driver - delta_recorded) / rms(delta_recorded) over the case's samples (inf if the FMU
+    refuses the run, nan without any recorded steering). A closed-loop fit assumes the trace was driven by
+    that driver; where the driver is a reconstruction (an imported trace: harness.cosim.path_from_reference
+    with default or stored gains) and steers otherwise even for the right car, the fit matches the driver's
+    tracking, not the car, and its parameters are not the trace's. Measured (docs/calibration.md): 0.006-0.20
+    on the MB reference cases with the presets as start cars (their drivers are the traces'), 0.43 on an
+    imported FMU trace driven by a steering sine, at its true car."""
+    from harness.fmi import ModelEvaluationError
+    loaded = loaded_fmu(fmu)
+    try:
+        run = simulate(_model(loaded, parameters), controller(spec, parameters), case.time, case.x0, substeps)
+    except (ModelEvaluationError, FmuError):
+        return math.inf
+    recorded = case.inputs[:, 0]
+    scale = float(np.sqrt(np.mean(recorded ** 2)))
+    if scale == 0.0:
+        return math.nan
+    return float(np.sqrt(np.mean((run.U[:, 0] - recorded) ** 2))) / scale
+
+
 def path_error(spec: ClosedLoopCase, X: np.ndarray) -> np.ndarray:
     from harness.metrics import lateral_offset_from_path
     return lateral_offset_from_path(spec.path_x, spec.path_y, X[:, IX], X[:, IY], follow=True)
@@ -486,5 +509,5 @@ def relative_mismatch(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1.0))) if a.size else math.nan
 
 
-__all__ = ["PATH_ERROR", "ClosedLoopCase", "ClosedLoopRun", "closed_loop_data", "closed_loop_task", "controller",
-           "path_error", "respond_closed", "simulate"]
+__all__ = ["PATH_ERROR", "ClosedLoopCase", "ClosedLoopRun", "closed_loop_data",
+           "closed_loop_task", "controller", "path_error", "respond_closed", "simulate", "steering_mismatch"]

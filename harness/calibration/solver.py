@@ -175,10 +175,10 @@ def determined(conf: Confidence, values: np.ndarray, max_rel_half_width: float =
     why = []
     for i, v in enumerate(values):
         reasons = []
-        if at_bound is not None and at_bound[i]:
-            reasons.append("at a bound")
         hw = conf.half_width[i]
-        if not math.isfinite(hw) or hw > max_rel_half_width * abs(v):
+        if at_bound is not None and at_bound[i]:
+            reasons.append("at a bound")   # no interval there (the width of one is no reason)
+        elif not math.isfinite(hw) or hw > max_rel_half_width * abs(v):
             reasons.append("95 % interval wider than +-" + f"{100 * max_rel_half_width:.0f} % of the value")
         row = np.abs(np.nan_to_num(conf.correlation[i], nan=0.0))
         row[i] = 0.0

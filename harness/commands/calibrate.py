@@ -133,6 +133,9 @@ def run(args: argparse.Namespace) -> int:
                             signals=signals, start=_pairs(args.start, "--start"), substeps=args.substeps,
                             sensitivity_substeps=args.sensitivity_substeps, differences=args.parameter_differences,
                             loop=args.loop, closed=closed, simulation=args.simulation)
+    warnings = _closed_loop_warnings(fmu, problem) if args.loop == "closed" else []
+    for w in warnings:
+        print(f"warning: {w}")
     executor = make_executor(*_executor_choice(args, len(cases)))
     try:
         result = calibrate(problem, executor, max_iterations=args.max_iterations, intervals=args.intervals)
@@ -145,5 +148,31 @@ def run(args: argparse.Namespace) -> int:
         from harness.validation import print_summary
         print("held-out cases, calibrated car:")
         print_summary(result.holdout[1])
+    for w in warnings:   # again after the table, which it qualifies
+        print(f"warning: {w}")
     print("wrote " + ", ".join(str(p) for p in files.values()))
     return 0
+
+
+def _closed_loop_warnings(fmu: str, problem) -> list[str]:
+    """A line per fitted case whose driver is a reconstruction (not a documented manoeuvre: its driver follows
+    the trace's smoothed trajectory, harness.cosim.controller_for_case), with how far it steers from the
+    recorded steering driving the start car (harness.calibration.closed_loop.steering_mismatch)."""
+    import math
+
+    from harness.calibration.closed_loop import steering_mismatch
+    from harness.case_manoeuvre import rebuild_manoeuvre
+    out = []
+    for c in problem.cases:
+        spec = problem.closed[c.name]
+        if rebuild_manoeuvre(spec.case) is not None:   # the reference's own driver
+            continue
+        m = steering_mismatch(fmu, problem.base, c, spec, problem.substeps)
+        how = ("the FMU refused the closed-loop run with the start car" if math.isinf(m) else
+               "the trace records no steering" if math.isnan(m) else
+               f"driving the start car it steers {100 * m:.0f} % (rms) away from the recorded steering")
+        out.append(f"case {c.name} is not a documented manoeuvre: its driver is a reconstruction along the trace's "
+                   f"smoothed trajectory, and {how}. A closed-loop fit holds only for a trace that such a driver "
+                   f"drove; otherwise it fits the driver's tracking, not the car, and its parameters are not the "
+                   f"trace's. For a trace of recorded inputs use --loop open.")
+    return out
