@@ -42,7 +42,8 @@ def setup():
 
 
 class CsCost:
-    """Weighted residuals from whole Co-Simulation runs (the FD baseline's model and every final score)."""
+    """Weighted residuals from whole Co-Simulation runs, the inputs interpolated between the samples as the
+    calibration and the validation replay them (the FD baseline's model and every final score)."""
 
     def __init__(self, fmu, car, case):
         from harness.calibration.problem import weights_for
@@ -57,7 +58,7 @@ class CsCost:
     def residuals(self, values):
         self.simulations += 1
         p = {**self.car, **dict(zip(NAMES, map(float, values)))}
-        tr = self.sim.open_loop(self.case.time, self.case.inputs, self.case.x0, p, interpolate=False)
+        tr = self.sim.open_loop(self.case.time, self.case.inputs, self.case.x0, p, interpolate=True)   # as calibrate
         if tr.failure:       # a refused trial: a large residual, the trial is rejected, the run goes on
             self.refused += 1
             return np.full(self.d.size, 10.0)
