@@ -34,9 +34,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fit only this time window of each case [s] (clipped to the case's StartTime and StopTime)")
     p.add_argument("--simulation", choices=("cosimulation", "rk4"), default="cosimulation",
                    help="open loop: cosimulation (default), the residuals from the FMU's own Co-Simulation with "
-                        "the inputs held over each interval (sensitivities from the RK4 map of "
-                        "--sensitivity-substeps steps restarted at each sample), or rk4, from the RK4 map of "
-                        "--substeps steps per interval (its exact derivatives)")
+                        "the inputs interpolated linearly between the samples, as `validate` replays them "
+                        "(sensitivities from the RK4 map of --sensitivity-substeps steps restarted at each "
+                        "sample), or rk4, from the RK4 map of --substeps steps per interval (its exact "
+                        "derivatives); both fit each case on its own StepSize")
     p.add_argument("--substeps", type=int, default=8,
                    help="RK4 steps per communication interval (default 8): the simulation of --simulation rk4 and "
                         "of --loop closed")
