@@ -96,10 +96,12 @@ def input_weights(weights: dict[str, float], names, driven_axle: str) -> np.ndar
 class ChicaneStudy:
     """Options of the chicane study (Algorithm 4)."""
 
-    car: str | None = None                      # default: the reference's car, else adams
+    car: str | None = None                      # default: the last reference's car (its thresholds.json)
     fmu: str | None = None
     percents: Sequence[int] = (50, 60, 70, 80, 90, 100)
     references: str | Path | None = None        # default: the reference folder
+    cases: Sequence[str] | None = None          # a user's own references (folders or names under references),
+                                                # mildest first, instead of the chicane family's percents
     inputs: str | None = None                   # "driven" or "all" (default DEFAULT_INPUTS["chicane"])
     options: ProntoOptions = field(default_factory=study_options)
     plot: bool = True
@@ -218,12 +220,27 @@ def chicane_cases(root: Path, percents):
     return cases
 
 
+def reference_cases(root: Path, names: Sequence[str]):
+    """A user's reference cases for Algorithm 4: each a case folder, or a case name under root."""
+    cases = []
+    for name in names:
+        d = Path(name) if Path(name).is_dir() else root / name
+        if not d.is_dir():
+            raise FileNotFoundError(f"{name}: no such case folder (neither a folder nor a case under {root})")
+        cases.append(read_case(d))
+    return cases
+
+
 def run_chicane_study(opts: ChicaneStudy, out: Path, on_iteration: IterationCallback | None = None) -> dict:
-    """Algorithm 4 on the chicane reference traces; writes its files into out, returns the summary."""
+    """Algorithm 4 on the chicane reference traces (or a user's own references, opts.cases, mildest first);
+    writes its files into out, returns the summary."""
     root = default_reference_dir() if opts.references is None else Path(opts.references)
-    percents = list(opts.percents)
-    cases = chicane_cases(root, percents)
-    car = resolve_car(opts.car or getattr(cases[-1].thresholds, "car", None) or "adams")
+    cases = reference_cases(root, opts.cases) if opts.cases else chicane_cases(root, list(opts.percents))
+    car_name = opts.car or getattr(cases[-1].thresholds, "car", None)
+    if not car_name:   # the optimum's dynamics are the car's: no silent default car
+        raise ValueError(f"case {cases[-1].name} names no car (no 'car' in its thresholds.json): give --car with a "
+                         "preset name or your car's parameter file")
+    car = resolve_car(car_name)
     names = controlled_inputs(car.driven_axle, opts.inputs or DEFAULT_INPUTS["chicane"])
     model = FmiModel(opts.fmu, parameters=car.parameters, inputs=names)
     curves = [reference_curve(c) for c in cases]

@@ -116,3 +116,36 @@ def test_station_ranges_read_as_ranges_or_one_station():
     from harness.exploration import station_range_text
     assert station_range_text(170.2, 180.4) == "170-180 m"
     assert station_range_text(177.2, 177.4) == "177 m"
+
+
+def test_chicane_study_on_your_own_references(tmp_path, capsys):
+    """explore chicane --cases: a user's references as the continuation's desired curves; a reference that
+    names no car needs --car (no silent default car); bad combinations are refused before any work."""
+    import shutil
+    from pathlib import Path
+    fixture = Path(__file__).resolve().parent / "fixtures" / "synthetic_sine"
+    case = tmp_path / "my_sine"
+    shutil.copytree(fixture, case)
+    for f in case.iterdir():   # the case's files carry its name
+        if f.name.startswith("synthetic_sine"):
+            f.rename(case / f.name.replace("synthetic_sine", "my_sine"))
+    base = ["explore", "chicane", "--no-plot", "--cases", str(case)]
+    assert main([*base, "--out", str(tmp_path / "ok")]) == 0
+    summary = json.loads((tmp_path / "ok" / "summary.json").read_text())
+    assert summary["car"] == "adams" and [s["name"] for s in summary["steps"]] == ["my_sine"]
+    assert summary["all_converged"]
+    capsys.readouterr()
+    th = case / "thresholds.json"
+    data = json.loads(th.read_text())
+    del data["car"]
+    th.write_text(json.dumps(data))
+    assert main([*base, "--out", str(tmp_path / "nocar")]) == 2
+    assert "case my_sine names no car" in capsys.readouterr().err
+    assert main([*base, "--car", "adams", "--out", str(tmp_path / "car")]) == 0
+    capsys.readouterr()
+    for extra, words in ([["--percents", "50,60"], "--cases and --percents: choose one"],
+                         [["--cases", str(tmp_path / "none")], "is neither a case folder"]):
+        assert main([*base, *extra, "--out", str(tmp_path / "bad")]) == 2
+        assert words in capsys.readouterr().err
+    assert main(["explore", "track", "--cases", str(case), "--out", str(tmp_path / "bad")]) == 2
+    assert "--cases applies to the chicane study" in capsys.readouterr().err

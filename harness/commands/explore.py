@@ -19,8 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("study", choices=("chicane", "track"),
                    help="chicane: Algorithm 4 on the chicane reference traces; track: Algorithm 5, constant "
                         "speeds on a circuit")
-    p.add_argument("--car", default=None, help="car preset or parameter file (chicane: the reference's car, "
-                                               "else adams; track: sports)")
+    p.add_argument("--car", default=None, help="car preset or car file (chicane: the last reference's car from "
+                                               "its thresholds.json, required if it names none; track: sports)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--fmu", default=None, help=FMU_HELP)
     p.add_argument("--speeds", default="20:25:1", help="track: first:last:step speeds [m/s] (default 20:25:1)")
@@ -54,10 +54,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="track: the car's half width [m] for the track limits: the car is outside when its rear "
                         "contact point comes closer than this to an edge (default 0.9)")
     p.add_argument("--variants", default="lt_car,bicycle", help="track: model variants (default lt_car,bicycle)")
-    p.add_argument("--percents", default="50,60,70,80,90,100",
+    p.add_argument("--percents", default=PERCENTS_DEFAULT,
                    help="chicane: continuation steps, %% of a_max (default 50,60,70,80,90,100)")
     p.add_argument("--references", default=None, help="chicane: folder of the reference cases (default the "
                                                       "reference folder)")
+    p.add_argument("--cases", nargs="+", default=None, metavar="CASE",
+                   help="chicane: your own reference cases instead of the chicane family (case folders, or names "
+                        "under --references), mildest first: the continuation's desired curves (default none)")
     p.add_argument("--inputs", choices=("driven", "all"), default=None,
                    help="controlled inputs: steering and the driven axle's slip (the paper; track default), or "
                         "all three (chicane default: the reference brakes on both axles, and the sports cars' "
@@ -158,7 +161,10 @@ def human_summary(summary: dict) -> list[str]:
 
 def _plan(args: argparse.Namespace, out) -> str:
     """What the study will do, and its wall time in the previous run into the same folder if there was one."""
-    if args.study == "chicane":
+    if args.study == "chicane" and args.cases:
+        what = (f"reference study: PRONTO on the references {', '.join(args.cases)}, one problem after the other "
+                f"(continuation)")
+    elif args.study == "chicane":
         what = (f"chicane study: PRONTO on the chicane references at {args.percents.replace(',', ', ')} % of the "
                 f"lateral limit, one problem after the other (continuation)")
     else:
@@ -190,6 +196,7 @@ def _smoothing(text: str) -> float | str:
 
 LAST_RADIUS_MAX = 300.0   # m: the study circuit closes with positive straights up to this last radius (500: not)
 VARIANTS = ("lt_car", "lt2_car", "bicycle")   # the FMU's model variants
+PERCENTS_DEFAULT = "50,60,70,80,90,100"
 # s: the grid step at most. The tires' and the yaw's time constants are a few tenths of a second: the step
 # that still works depends on the track and the speed (0.2 s converges on the study circuit at 20 m/s; on the
 # S-curve oval of tests/test_explore_options.py at 10 m/s the projection of the initial curve leaves the
@@ -219,10 +226,21 @@ def check_options(args: argparse.Namespace) -> dict:
     if args.max_iter < 1:
         raise ValueError(f"--max-iter {args.max_iter}: must be a whole number >= 1 (default 40)")
     parsed: dict = {}
+    if args.study != "chicane" and args.cases:
+        raise ValueError("--cases applies to the chicane study (Algorithm 4) only")
     if args.study == "chicane":
         parsed["percents"] = _percents(args.percents)
         from harness.crosscheck import default_reference_dir
         root = default_reference_dir() if args.references is None else Path(args.references)
+        if args.cases:
+            if args.percents != PERCENTS_DEFAULT:
+                raise ValueError("--cases and --percents: choose one (--percents picks the chicane family's traces)")
+            missing = [c for c in args.cases if not (Path(c).is_dir() or (root / c).is_dir())]
+            if missing:
+                raise ValueError(f"--cases: {missing[0]!r} is neither a case folder nor a case under {root}")
+            if len(set(args.cases)) != len(args.cases):
+                raise ValueError("--cases: a case appears twice")
+            return parsed
         missing = [p for p in parsed["percents"] if not (root / f"chicane_{p:03d}" / f"chicane_{p:03d}_ref.csv").is_file()]
         if missing:
             raise ValueError(f"--percents {args.percents!r}: no chicane reference trace for {missing[0]} % "
@@ -288,6 +306,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.study == "chicane":
             study = ChicaneStudy(car=args.car, fmu=args.fmu, percents=parsed["percents"], references=args.references,
+                                 cases=args.cases,
                                  inputs=args.inputs, options=options, plot=not args.no_plot)
             summary = run_chicane_study(study, out, counter)
         else:
