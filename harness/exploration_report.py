@@ -52,7 +52,7 @@ def report_section(out_dir: str | Path):
                    "(path, path error, speeds, inputs and axle loads; grey: the earlier steps of the continuation in speed)")
     else:              # track
         title = f"Trajectory exploration: circuit at constant speed, PRONTO (Algorithm 5), car {s['car']}"
-        for variant in ("lt_car", "bicycle"):
+        for variant in s.get("variants") or [v for v in ("lt_car", "lt2_car", "bicycle") if v in s]:
             for e in s.get(variant, []):
                 f = e["figures"]
                 rows.append([variant, e["name"], e["iterations"], "yes" if e["converged"] else "NO", e["full_steps"],
@@ -102,8 +102,9 @@ def _track_parts(s: dict) -> list[str]:
         parts.append('<p class="small">Centreline: ' + "<br>".join(esc(x) for x in s["centerline_lines"])
                      + f'<br>figures of the tightest corner: stations {s["corner_window_m"][0]:.1f}-'
                      f'{s["corner_window_m"][1]:.1f} m</p>')
+    variants = s.get("variants") or [v for v in ("lt_car", "lt2_car", "bicycle") if v in s]   # as run
     rows = []
-    for variant in ("lt_car", "bicycle"):
+    for variant in variants:
         for e in s.get(variant, []):
             lim = e.get("track_limits")
             if lim is None:
@@ -130,7 +131,7 @@ def _track_parts(s: dict) -> list[str]:
         parts.append(f"<h4>Where the LT-CAR is slower than the bicycle model (by more than "
                      f"{slower[0]['threshold_m_s']:g} m/s, at the same station)</h4>")
         parts.append(table_html(["step", "max deficit [m/s]", "at station [m]", "station ranges"], rows, left=1))
-    for variant in ("lt_car", "bicycle"):
+    for variant in variants:
         rows = [[e["name"], e["iterations"], "yes" if e["converged"] else f"NO ({e.get('status')})",
                  _directions_text((e.get("directions") or [])[:e["iterations"]]), _fmt(e["final_cost"], 5),
                  f'{e["seconds"]:.0f}']

@@ -149,3 +149,13 @@ def test_chicane_study_on_your_own_references(tmp_path, capsys):
         assert words in capsys.readouterr().err
     assert main(["explore", "track", "--cases", str(case), "--out", str(tmp_path / "bad")]) == 2
     assert "--cases applies to the chicane study" in capsys.readouterr().err
+
+
+def test_report_tables_list_every_variant_run():
+    from harness.exploration_report import _track_parts
+    step = {"name": "track_10", "iterations": 3, "converged": True, "directions": ["second-order"] * 3,
+            "final_cost": 0.01, "seconds": 1.0,
+            "track_limits": {"within": True, "min_margin_m": 3.0, "station_of_min_margin_m": 160.0, "excursions": []}}
+    html = "".join(_track_parts({"variants": ["lt_car", "lt2_car"], "lt_car": [step], "lt2_car": [step],
+                                 "half_width_m": 0.9}))
+    assert "Iterations, lt2_car" in html and html.count(">lt2_car<") == 1   # its track-limits row
