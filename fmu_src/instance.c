@@ -421,23 +421,49 @@ Status instance_set_integer(Instance *c, const char *fn, const unsigned vr[], si
 
 /* ------------------------------------------------------------ FMU state */
 
-static Snapshot *state_slot(Instance *c, void **state)
+/* An FMU state as handed to the importer: the snapshot with the interface type of the instance it was taken
+ * from (a Co-Simulation state cannot continue a Model Exchange instance: its mode is not one of that
+ * interface's), and a tag that tells an FMU state of this FMU from another pointer. */
+#define STORED_STATE_TAG 0x4c544353u /* "LTCS" */
+typedef struct {
+    uint32_t tag;
+    InterfaceType type;
+    Snapshot s;
+} StoredState;
+
+static StoredState *state_slot(Instance *c, void **state)
 {
-    Snapshot *snap = (Snapshot *)*state;
-    if (!snap) {
-        snap = (Snapshot *)c->cb.allocate(1, sizeof(Snapshot));
-        if (snap) *state = snap;
+    StoredState *slot = (StoredState *)*state;
+    if (!slot) {
+        slot = (StoredState *)c->cb.allocate(1, sizeof(StoredState));
+        if (slot) *state = slot;
     }
-    return snap;
+    if (slot) { slot->tag = STORED_STATE_TAG; slot->type = c->type; }
+    return slot;
+}
+
+/* The stored state behind an importer's pointer, or NULL after logging why it cannot be used here. */
+static const StoredState *stored_state(Instance *c, const char *fn, const void *state)
+{
+    const StoredState *st = (const StoredState *)state;
+    if (st->tag != STORED_STATE_TAG) {
+        instance_fail(c, fn, "not an FMU state of this FMU (give one from its fmi*GetFMUState)");
+        return NULL;
+    }
+    if (st->type != c->type) {
+        instance_fail(c, fn, "FMU state of the other interface type (Model Exchange vs Co-Simulation)");
+        return NULL;
+    }
+    return st;
 }
 
 Status instance_get_state(Instance *c, const char *fn, void **state)
 {
     CHECK(c, fn, MODES_WRITABLE, ANY_INTERFACE);
     CHECK_NOT_NULL(c, fn, state);
-    Snapshot *snap = state_slot(c, state);
-    if (!snap) return instance_fail(c, fn, "out of memory");
-    *snap = c->s;
+    StoredState *slot = state_slot(c, state);
+    if (!slot) return instance_fail(c, fn, "out of memory");
+    slot->s = c->s;
     instance_log(c, STATUS_OK, LOG_logEvents, "%s at t = %.17g", fn, c->s.time);
     return STATUS_OK;
 }
@@ -446,7 +472,9 @@ Status instance_set_state(Instance *c, const char *fn, const void *state)
 {
     CHECK(c, fn, MODES_LIVE, ANY_INTERFACE);
     CHECK_NOT_NULL(c, fn, state);
-    c->s = *(const Snapshot *)state;
+    const StoredState *st = stored_state(c, fn, state);
+    if (!st) return STATUS_ERROR;
+    c->s = st->s;
     c->values_valid = 0;
     instance_log(c, STATUS_OK, LOG_logEvents, "%s: restored t = %.17g", fn, c->s.time);
     return STATUS_OK;
@@ -505,7 +533,9 @@ Status instance_serialize(Instance *c, const char *fn, const void *state, unsign
                  size, (unsigned)SERIALIZED_SIZE);
         return instance_fail(c, fn, detail);
     }
-    const Snapshot *s = (const Snapshot *)state;
+    const StoredState *st = stored_state(c, fn, state);
+    if (!st) return STATUS_ERROR;
+    const Snapshot *s = &st->s;
     Writer w = {buffer, 0};
     uint32_t u32[8] = {SERIALIZATION_VERSION, (uint32_t)SERIALIZED_SIZE, guid_hash(), N_REAL_VARIABLES,
                        N_INTEGER_VARIABLES, (uint32_t)c->type, (uint32_t)s->mode, (uint32_t)s->lifted_warned};
@@ -590,9 +620,9 @@ Status instance_deserialize(Instance *c, const char *fn, const unsigned char buf
         snprintf(detail, sizeof detail, "FMU state holds invalid parameters: %.200s", c->message);
         return instance_fail(c, fn, detail);
     }
-    Snapshot *snap = state_slot(c, state);
-    if (!snap) return instance_fail(c, fn, "out of memory");
-    *snap = s;
+    StoredState *slot = state_slot(c, state);
+    if (!slot) return instance_fail(c, fn, "out of memory");
+    slot->s = s;
     return STATUS_OK;
 }
 
@@ -1246,8 +1276,20 @@ Status instance_do_step(Instance *c, const char *fn, double current_communicatio
     sc.c = c;
     sc.t_communication = t0;
     ltcar_parameters(c->s.real, c->s.integer, &sc.p);
-    double y[LTCAR_NX], rel_tol, max_step, t_reached;
+    double y[LTCAR_NX], rel_tol, max_step, t_reached, u_end[LTCAR_NU];
     current_state_and_input(c, y, sc.u);
+    /* inputs extrapolated by their derivatives (fmi2SetRealInputDerivatives) stay inside their ranges over the
+     * step (they are linear in t: the end is the extreme) */
+    for (int i = 0; i < LTCAR_NU; i++) {
+        const VariableInfo *info = &VARIABLE_INFO[LTCAR_INPUT_VRS[i]];
+        u_end[i] = sc.u[i] + c->s.input_derivative[i] * h;
+        if (!(u_end[i] >= info->min && u_end[i] <= info->max)) {
+            snprintf(detail, sizeof detail, "input %s = %g extrapolated by its derivative %g reaches %g at the step's "
+                     "end t = %.17g, outside its range [%g, %g]", info->name, sc.u[i], c->s.input_derivative[i],
+                     u_end[i], t_end, info->min, info->max);
+            return instance_fail(c, fn, detail);
+        }
+    }
     ltcar_step_settings(c->s.real, &rel_tol, &max_step);
     IntegratorResult res = dopri5_advance(step_right_hand_side, &sc, t0, t_end, y, rel_tol, max_step,
                                           &c->s.integrator, &t_reached);
@@ -1261,7 +1303,12 @@ Status instance_do_step(Instance *c, const char *fn, double current_communicatio
         return instance_fail(c, fn, detail);
     }
     for (int i = 0; i < LTCAR_NX; i++) c->s.real[STATE_VRS[i]] = y[i];
-    for (int i = 0; i < LTCAR_NU; i++) c->s.input_derivative[i] = 0.0;
+    /* the inputs hold the extrapolated signal's value at the step's end, so that the outputs computed from the
+     * states at t_end use the inputs of t_end (and the next step starts where this one's input ended) */
+    for (int i = 0; i < LTCAR_NU; i++) {
+        c->s.real[LTCAR_INPUT_VRS[i]] = u_end[i];
+        c->s.input_derivative[i] = 0.0;
+    }
     c->s.time = t_end;
     c->values_valid = 0;
     return STATUS_OK;

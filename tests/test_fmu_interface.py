@@ -401,6 +401,30 @@ def test_model_exchange_state_restore(raw_instance):
     # a Co-Simulation instance refuses a Model Exchange state
     cs = raw_instance("cs", name="cs")
     cs.expect_error(cs.f.deSerializeFMUstate, blob, fragments=["other interface type"])
+    # ... and so does fmi2SetFMUstate with the state itself (it would leave the instance in a mode of the
+    # other interface, refusing every further call)
+    cs2 = raw_instance("cs", name="cs2")
+    cs2.initialize()
+    cs2.expect_error(cs2.f.setFMUstate, state, fragments=["other interface type"])
+
+
+def test_input_derivatives_keep_inputs_in_range_and_end_at_the_extrapolated_value(raw_instance):
+    """After a step with input derivatives the inputs hold their value at the step's end (the outputs at
+    t_end match the states and inputs of t_end); a derivative that takes an input outside its range over the
+    step is refused, naming the input."""
+    inst = raw_instance("cs")
+    inst.initialize(v_x=20.0)
+    d = inst.vr["delta"]
+    inst.f.setReal([d], [0.0])
+    inst.f.setRealInputDerivatives([d], [1], [0.1])
+    inst.f.doStep(0.0, 0.5)
+    delta_end, a_y = inst.get("delta", "a_y")
+    assert delta_end == pytest.approx(0.05, rel=1e-15)
+    inst.f.setReal([d], [delta_end])   # the same input set explicitly: the same outputs
+    assert inst.get("a_y")[0] == a_y
+    k = inst.vr["kappa_front"]
+    inst.f.setRealInputDerivatives([k], [1], [10.0])
+    inst.expect_error(inst.f.doStep, 0.5, 0.5, fragments=["kappa_front", "reaches 5", "outside its range [-1, 1]"])
 
 
 CHILD = textwrap.dedent("""
