@@ -70,7 +70,9 @@ def record_case(sim: CoSimulator, case: Case, modes, step: float = DEFAULT_STEP,
     for mode in modes:
         tr = simulate_case(sim, case, mode, preset, step)
         if tr.failure:
-            raise RuntimeError(f"case {case.name} [{mode}]: {tr.failure}; not recorded")
+            raise RuntimeError(f"case {case.name} [{mode}]: {tr.failure}; not recorded (leave that mode out with "
+                               f"--mode {' '.join(m for m in modes if m != mode) or '...'}: the regression test then "
+                               f"compares the modes recorded)")
         traces[mode] = tr
     header, cols = expected_columns(traces)
     meta = {"about": "The LT-CAR FMU's own output for this case, recorded by `python -m harness record`; "
@@ -122,17 +124,30 @@ def compare_with_expected(traces: dict[str, Trace], table, rtol: float = REGRESS
     return problems
 
 
+def recorded_modes(case: Case) -> tuple[str, ...] | None:
+    """The modes of a case's earlier recording (its ltcar_expected.json), None if there is none."""
+    from harness.crosscheck import MODES
+    try:
+        modes = json.loads((case.directory / EXPECTED_META).read_text())["modes"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    modes = tuple(m for m in modes if m in MODES) if isinstance(modes, list) else ()
+    return modes or None
+
+
 def record_cases(fmu_path: str | Path | None = None, case_names=None, modes=None, step: float = DEFAULT_STEP,
                  car: str | None = None, reference_dir: str | Path | None = None,
                  on_recorded=None) -> list[Path]:
-    """Records every case (default: all under the reference folder); on_recorded(path) after each."""
+    """Records every case (default: all under the reference folder); on_recorded(path) after each. modes
+    None: a case's modes as recorded before (its ltcar_expected.json: a case whose open loop stops early is
+    recorded closed loop only), both modes for a case not recorded yet."""
     from harness.crosscheck import MODES, check_fmu_variables, load_cases
     from harness.fmi import LoadedFmu, default_fmu_path, fmu_file_hash
     from harness.report import git_revision
     cases = load_cases(case_names, reference_dir)
     if not cases:
         raise ValueError(f"no reference case under {reference_dir or 'the reference folder'}")
-    modes = tuple(dict.fromkeys(modes or MODES))
+    given = tuple(dict.fromkeys(modes)) if modes else None
     written = []
     with LoadedFmu.load(fmu_path if fmu_path is not None else default_fmu_path()) as fmu:
         identity = {"fmu_sha256": fmu_file_hash(fmu.path), "fmu_guid": fmu.model_description.guid,
@@ -140,7 +155,7 @@ def record_cases(fmu_path: str | Path | None = None, case_names=None, modes=None
         with CoSimulator(fmu) as sim:
             for case in cases:
                 check_fmu_variables(fmu, case)
-                path = record_case(sim, case, modes, step, car, identity)
+                path = record_case(sim, case, given or recorded_modes(case) or MODES, step, car, identity)
                 written.append(path)
                 if on_recorded is not None:
                     on_recorded(path)

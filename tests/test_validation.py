@@ -297,3 +297,19 @@ def test_a_case_of_no_known_manoeuvre_is_driven_along_its_own_smoothed_trajector
     c = compare(case, _run(sim, case, "closed_loop"))
     path = c.metric("path_error")
     assert path.max_error < 0.3 and path.rms_error < 0.15, (path.rms_error, path.max_error)
+
+
+def test_record_keeps_each_cases_recorded_modes(tmp_path):
+    """`record` without --mode re-records each case in the modes it was recorded in: a case whose open loop
+    stops early (the Escort's chicane_080 spins) stays closed loop only, and the result is the committed
+    file; asking for the mode that stops says how to leave it out."""
+    import json
+
+    from harness.regression import record_cases
+    name = "chicane_080_ford_escort"
+    shutil.copytree(REFERENCE_DIR / name, tmp_path / name)
+    (written,) = record_cases(reference_dir=tmp_path)
+    assert json.loads((tmp_path / name / "ltcar_expected.json").read_text())["modes"] == ["closed_loop"]
+    assert written.read_bytes() == (REFERENCE_DIR / name / EXPECTED_CSV).read_bytes()
+    with pytest.raises(RuntimeError, match="leave that mode out with --mode closed_loop"):
+        record_cases(reference_dir=tmp_path, modes=MODES)
