@@ -288,6 +288,10 @@ def run_track_study(opts: TrackStudy, out: Path, on_iteration: IterationCallback
     """Algorithm 5 at constant speeds on a circuit, LT-CAR and the bicycle model; writes its files into out,
     returns the summary."""
     car = resolve_car(opts.car or "sports")
+    if "variant" in car.parameters:   # the study runs each of opts.variants: the file's would be overridden
+        raise ValueError(f"car {car.name}: its file sets variant = {car.parameters['variant']:g}, but the circuit "
+                         "study runs the variants of --variants (default lt_car,bicycle): remove 'variant' from the "
+                         "car file")
     track = None
     if opts.centerline is not None:
         from harness.centerline import load_centerline

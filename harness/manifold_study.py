@@ -104,11 +104,33 @@ def study_specs(study: ManifoldStudy, cars: Mapping[str, CarPreset]) -> dict[str
     return groups
 
 
+LOSS_FORMS = {1: "standard", 2: "printed"}   # the FMU's loss_function_form values
+
+
+def check_model_settings(study: ManifoldStudy, cars: Sequence[CarPreset]) -> None:
+    """The study chooses the model variant of each slice (LT-CAR, the LT2-CAR references) and the loss
+    function form (--loss-function-form): a car file that sets them otherwise would be silently overridden,
+    so it is refused, saying how to get what it asks for."""
+    for car in cars:
+        if "variant" in car.parameters:
+            raise ValueError(f"car {car.name}: its file sets variant = {car.parameters['variant']:g}, but the "
+                             "manifold chooses the variant of each slice itself (LT-CAR slices, LT2-CAR references "
+                             "with --lt2-speed): remove 'variant' from the car file")
+        form = car.parameters.get("loss_function_form")
+        if form is not None and LOSS_FORMS.get(int(form)) != study.loss_function_form:
+            raise ValueError(f"car {car.name}: its file sets loss_function_form = {form:g} "
+                             f"({LOSS_FORMS.get(int(form), 'unknown')}), but the study runs the "
+                             f"{study.loss_function_form} form: pass --loss-function-form "
+                             f"{LOSS_FORMS.get(int(form), '...')} or remove it from the car file")
+
+
 def run_manifold_study(study: ManifoldStudy, executor: SliceExecutor | None = None,
                        progress: bool = True) -> ManifoldResults:
     """Checks every car's parameters through the FMU, then traces all slices through the executor."""
     from harness.equilibrium import make_evaluator
     cars = {name: resolve_car(name) for name in study.cars}
+    check_model_settings(study, list(cars.values()) + ([resolve_car(study.sensitivity_car)]
+                                                        if study.sensitivity_b else []))
     by_label: dict[str, str] = {}
     for name, car in cars.items():   # results, plots and CSV rows are labelled by the car's name
         if car.name in by_label:

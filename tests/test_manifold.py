@@ -327,3 +327,22 @@ def test_two_car_files_of_one_name_are_refused(tmp_path, capsys):
     assert main(["manifold", "--car", str(tmp_path / "a" / "hatch.json"), str(tmp_path / "b" / "hatch.json"),
                  "--speeds", "20", "--out", str(tmp_path / "out")]) == 2
     assert "are both named 'hatch'" in capsys.readouterr().err
+
+
+def test_car_file_model_settings_are_not_silently_overridden(tmp_path, capsys):
+    """A car file's variant or loss function form that the study would override is refused, saying how."""
+    from harness.cli import main
+    base = {"driven_axle": "rear", "parameters": dict(resolve_car("sports").parameters)}
+    f = tmp_path / "printed.json"
+    f.write_text(json.dumps({**base, "parameters": {**base["parameters"], "loss_function_form": 2}}))
+    assert main(["manifold", "--car", str(f), "--speeds", "20", "--out", str(tmp_path / "a")]) == 2
+    assert "pass --loss-function-form printed" in capsys.readouterr().err
+    assert main(["manifold", "--car", str(f), "--speeds", "20", "--loss-function-form", "printed",
+                 "--sensitivity-b", "--lt2-speed", "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    capsys.readouterr()
+    f.write_text(json.dumps({**base, "parameters": {**base["parameters"], "variant": 2}}))
+    assert main(["manifold", "--car", str(f), "--speeds", "20", "--out", str(tmp_path / "c")]) == 2
+    assert "remove 'variant' from the car file" in capsys.readouterr().err
+    assert main(["explore", "track", "--car", str(f), "--speeds", "20:20:1", "--no-plot",
+                 "--out", str(tmp_path / "d")]) == 2
+    assert "runs the variants of --variants" in capsys.readouterr().err
