@@ -292,3 +292,18 @@ def test_validate_names_the_case_whose_trace_is_too_short_for_a_path(capsys, syn
     code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
                          "--no-progress", "--step", "0.01")
     assert_one_line_error(code, err, f"case {SYNTHETIC}: its reference trajectory", "no path")
+
+
+def test_calibrate_starts_from_the_cases_car_and_checks_its_folder_first(capsys, tmp_path):
+    """No silent bmw320i start for another car's traces; a folder that cannot be written is refused before
+    the fit (fit-tires too)."""
+    code, err = run_main(capsys, "calibrate", "--cases", "dlc_080_ford_escort", "dlc_080", "--parameters", "I_zz",
+                         "--out", str(tmp_path / "c"))
+    assert_one_line_error(code, err, "different cars", "dlc_080_ford_escort: ford_escort", "dlc_080: bmw320i",
+                          "--car")
+    blocker = tmp_path / "taken"
+    blocker.write_text("a file")
+    code, err = run_main(capsys, "calibrate", "--cases", "dlc_080", "--parameters", "I_zz", "--out", str(blocker))
+    assert_one_line_error(code, err, f"--out {blocker}", "is a file, not a folder")
+    code, err = run_main(capsys, "fit-tires", "--out-dir", str(blocker))
+    assert_one_line_error(code, err, f"--out-dir {blocker}", "is a file, not a folder")

@@ -20,7 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="cases to fit (names under the reference folder, or case folders)")
     p.add_argument("--holdout", nargs="*", default=[], metavar="CASE", help="cases to validate the result on (default: none)")
     p.add_argument("--parameters", nargs="+", required=True, metavar="NAME", help="FMU parameters to calibrate")
-    p.add_argument("--car", default="bmw320i", help="start parameters: preset name or JSON file (default bmw320i)")
+    p.add_argument("--car", default=None, help="start parameters: preset name or car file (default: the car the "
+                                               "fitted cases name in their thresholds.json; required if they name "
+                                               "none or different ones)")
     p.add_argument("--bounds", nargs="*", default=[], metavar="NAME=LO:HI",
                    help="bounds of a parameter (default: 0.5 to 1.5 times its start value)")
     p.add_argument("--start", nargs="*", default=[], metavar="NAME=VALUE",
@@ -109,13 +111,23 @@ def run(args: argparse.Namespace) -> int:
     overlap = set(args.cases) & set(args.holdout)
     if overlap:
         raise ValueError(f"case(s) {sorted(overlap)} both fitted and held out")
-    car = resolve_car(args.car)
+    from harness.commands.common import output_dir
+    output_dir(args.out)   # before the fit: a folder that cannot be written ends here
     fmu = str(args.fmu or default_fmu_path())
     load_cases(args.holdout, args.reference_dir) if args.holdout else None   # bad names fail before the fit
     start, stop = args.window or (None, None)
     if args.window and not stop > start:
         raise ValueError(f"--window {start:g} {stop:g}: STOP must exceed START")
     fitted = load_cases(args.cases, args.reference_dir)
+    if args.car is None:   # the start car: the one the fitted cases name (no silent default car)
+        named = {c.name: c.thresholds.car for c in fitted}
+        cars = set(named.values())
+        if None in cars or len(cars) != 1:
+            listing = ", ".join(f"{n}: {v or 'none'}" for n, v in named.items())
+            raise ValueError(f"the fitted cases name {'no car' if cars == {None} else 'different cars'} "
+                             f"({listing}): give the start parameters with --car")
+        args.car = cars.pop()
+    car = resolve_car(args.car)
     signals = args.signals or list(DEFAULT_SIGNALS) + (["path_error"] if args.loop == "closed" else [])
     closed = None
     if args.loop == "closed":

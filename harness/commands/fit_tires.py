@@ -36,7 +36,8 @@ def run(args: argparse.Namespace) -> int:
     name = vehicle.name if args.name is None else args.name
     if not name or not name.replace("_", "").isalnum():
         raise ValueError(f"--name must be letters, digits and '_', got {name!r}")
-    out = Path(args.out_dir)
+    from harness.commands.common import output_dir
+    out = output_dir(args.out_dir, "--out-dir")   # before the fit: a folder that cannot be written ends here
     with tqdm(total=3, desc="fit-tires", unit="stage") as bar:
         preset = tire_fit.fit(args.fmu, progress=lambda stage: (bar.set_postfix_str(stage), bar.update(1)),
                               vehicle=vehicle)
