@@ -346,3 +346,19 @@ def test_stored_right_hand_circle_has_positive_yaw_rate_and_steering():
     # rising speed on a fixed radius asks more steering (the car understeers at the end)
     assert inp["delta"][on][-1] > inp["delta"][on][0]
     assert np.all(ref["psi"][on][1:] - ref["psi"][on][:-1] > 0)  # clockwise from above: psi grows
+
+
+def test_a_case_names_car_suffix_chooses_the_vehicle():
+    """`reference --case dlc_080_ford_escort` generates the Escort's case, not the BMW's dlc_080; a typo in the
+    suffix or a vehicle that disagrees with it is refused (before, the suffix was dropped silently)."""
+    from harness.reference.vehicles import vehicle_for_cases
+    assert vehicle_for_cases(["dlc_080_ford_escort"], None) == "1"
+    assert vehicle_for_cases(["dlc_080_vw_vanagon", "circle_r60_vw_vanagon"], None) == "3"
+    assert vehicle_for_cases(["dlc_080"], None) == "2"
+    assert vehicle_for_cases(["dlc_080"], "1") == "1"          # a bare manoeuvre: for the vehicle given
+    with pytest.raises(ValueError, match="car suffix 'xyz' is not one of the commonroad vehicles"):
+        vehicle_for_cases(["dlc_080_xyz"], None)
+    with pytest.raises(ValueError, match="vehicle 1 \\(ford_escort\\) drives it as dlc_080_ford_escort"):
+        vehicle_for_cases(["dlc_080_vw_vanagon"], "1")
+    with pytest.raises(ValueError, match="different vehicles"):
+        vehicle_for_cases(["dlc_080_vw_vanagon", "dlc_080_ford_escort"], None)

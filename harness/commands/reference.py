@@ -24,10 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--list", action="store_true", help="list the cases and exit")
     g.add_argument("--quirks", nargs="*", metavar="NAME",
                    help="measure the MB model's quirks and limits (all, or the named ones) and print them as JSON")
-    p.add_argument("--vehicle", default="2", metavar="1|2|3|FILE",
-                   help="commonroad vehicle 1 (Ford Escort), 2 (BMW 320i, default), 3 (VW Vanagon), or a YAML/JSON "
-                        "file with the fields of vehiclemodels.parameters_vehicle* (optional 'name' and 'title')")
-    p.add_argument("--out", default=str(REFERENCE_DIR), help="root folder of the cases (default reference_data/)")
+    p.add_argument("--vehicle", default=None, metavar="1|2|3|FILE",
+                   help="commonroad vehicle 1 (Ford Escort), 2 (BMW 320i), 3 (VW Vanagon), or a YAML/JSON "
+                        "file with the fields of vehiclemodels.parameters_vehicle* (optional 'name' and 'title') "
+                        "(default: the one a --case name's car suffix names, else 2)")
+    p.add_argument("--out", default=None, help="root folder of the cases (default $LTCAR_REFERENCE_DIR, else "
+                                               "reference_data/ here, where validate looks)")
     p.add_argument("--step", type=float, default=2e-3, help="RK4 step of the MB integration [s] (default 0.002)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("--check-integrator", action="store_true",
@@ -47,7 +49,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=1))
         return 0
     from harness.manoeuvres import case_name, get_manoeuvre, split_case_name
-    from harness.reference.vehicles import load_vehicle
+    from harness.reference.vehicles import load_vehicle, vehicle_for_cases
+    args.vehicle = vehicle_for_cases(args.case or [], args.vehicle)
     vehicle = load_vehicle(args.vehicle)
     if args.list:
         for name in CASE_NAMES:
@@ -64,6 +67,9 @@ def run(args: argparse.Namespace) -> int:
             for row in integrator_check(get_manoeuvre(case_name(name, vehicle.car), vehicle.car), p=vehicle.p):
                 print(name, ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in row.items()))
         return 0
+    if args.out is None:
+        from harness.crosscheck import default_reference_dir
+        args.out = str(default_reference_dir())
     failed = []
     for name in names:
         t0 = time.time()

@@ -198,17 +198,20 @@ def provenance(run, vehicle=None) -> dict:
         "manoeuvre_parameters": m.parameters,
         "stations_m": {"start": m.s_start, "stop": m.s_stop},
         "check": path_check(m),
-        "command": command(m.name, vehicle),
+        "command": command(m.name, vehicle, run.dt),
         "measured": _measured(run, p),
     }
 
 
-def command(name: str, vehicle) -> str:
-    """The command that regenerates a case (the manoeuvre's name without the car suffix, and --vehicle)."""
+def command(name: str, vehicle, dt: float | None = None) -> str:
+    """The command that regenerates a case (the manoeuvre's name without the car suffix, --vehicle, and the
+    RK4 step where it is not the default)."""
     base, _ = split_case_name(name)
+    step = f" --step {dt:g}" if dt is not None and dt != DEFAULT_STEP else ""
     if vehicle.vehicle_id == 2:
-        return f".venv/bin/python -m harness reference --case {base}"
-    return f".venv/bin/python -m harness reference --case {base} --vehicle {vehicle.vehicle_id or vehicle.source}"
+        return f".venv/bin/python -m harness reference --case {base}{step}"
+    return (f".venv/bin/python -m harness reference --case {base} --vehicle {vehicle.vehicle_id or vehicle.source}"
+            f"{step}")
 
 
 def _fmt(x, nd=3):

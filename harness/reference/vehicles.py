@@ -239,3 +239,29 @@ def vehicle_of_car(name: str) -> ReferenceVehicle:
             return _commonroad(vid)
     raise ValueError(f"car {name!r} is not one of commonroad's ({', '.join(n for n, _ in COMMONROAD_CARS.values())}); "
                      f"give its parameter file with --vehicle FILE")
+
+
+def vehicle_for_cases(names, vehicle: str | None) -> str:
+    """The --vehicle of `reference --case NAME ...`: the one given, else the commonroad vehicle a name's car
+    suffix names (dlc_080_ford_escort: "1"), else "2" (the BMW, whose cases have no suffix). A name with a car
+    suffix must be the case that vehicle writes (a bare manoeuvre name is that manoeuvre for the vehicle);
+    ValueError otherwise, naming the case."""
+    from harness.manoeuvres import case_name, split_case_name
+    split = [(n, *split_case_name(n)) for n in names]
+    if vehicle is None:
+        known = {load_vehicle(k).car.name: k for k in ("1", "2", "3")}
+        named = {known.get(sfx, sfx) if sfx is not None else "2" for _, _, sfx in split} or {"2"}
+        unknown = sorted(v for v in named if v not in ("1", "2", "3"))
+        if unknown:
+            raise ValueError(f"--case: car suffix {unknown[0]!r} is not one of the commonroad vehicles "
+                             f"({', '.join(k for k in known if k != 'bmw320i')}; the BMW's cases have no suffix): "
+                             "give its vehicle file with --vehicle")
+        if len(named) > 1:
+            raise ValueError("--case: the names ask for different vehicles; generate them in separate calls")
+        vehicle = named.pop()
+    car = load_vehicle(vehicle).car
+    for n, base, suffix in split:
+        if suffix is not None and case_name(base, car) != n:
+            raise ValueError(f"--case {n}: vehicle {vehicle} ({car.name}) drives it as {case_name(base, car)}; "
+                             "give the vehicle whose car the name's suffix is (or the name of its case)")
+    return vehicle
