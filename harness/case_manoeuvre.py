@@ -9,9 +9,10 @@ LT-CAR preset ("car") and the weight its load bounds were scaled with. `rebuild_
 manoeuvre from the stored car and refuses (CrossCheckError naming the case, the file and the field)
 any disagreement; `check_car` refuses an LT-CAR preset that is not the case's car (mass data, driven
 axle). Only cases of the reference generator (provenance.json "generator.package" commonroad-vehicle-
-models) carry that record; a case of other origin named after a manoeuvre (an imported trace, `python -m
-harness import`) is driven on that manoeuvre as the code builds it for the default car, unchecked, and
-a case not named after one (the synthetic fixture) gets None.
+models) carry that record; a case of other origin (an imported trace, `python -m harness import`) is driven
+on a manoeuvre only where its mapping declares one as its path (`"path": {"manoeuvre": "dlc_080"}`), as the
+code builds it for the default car, unchecked, whatever the case is called; otherwise, and for a case not
+named after a manoeuvre (the synthetic fixture), the manoeuvre is None (the case's own trajectory).
 """
 from __future__ import annotations
 
@@ -113,21 +114,38 @@ def _check_car_against_vehicle(case, car: ManoeuvreCar, prov: dict, path: Path) 
                                         f"vehicle parameters ({value!r})", column=f"car.{key}")
 
 
+def declared_manoeuvre(case, prov: dict, path: Path) -> Manoeuvre | None:
+    """The manoeuvre a case of other origin declares as its path (an import mapping's "path": {"manoeuvre":
+    NAME}, recorded in its provenance), as the code builds it for the default car; None (the closed loop then
+    drives the case's own trajectory) when it declares none, whatever the case is called."""
+    mapping = prov.get("mapping")
+    content = mapping.get("content") if isinstance(mapping, dict) else None
+    declared = content.get("path") if isinstance(content, dict) else None
+    if not (isinstance(declared, dict) and "manoeuvre" in declared):
+        return None
+    try:
+        return get_manoeuvre(str(declared["manoeuvre"]))
+    except ValueError as exc:
+        raise CrossCheckError(path, f"case {case.name}: its import mapping's path names manoeuvre "
+                                    f"{declared['manoeuvre']!r}: {exc}", column="mapping.content.path") from None
+
+
 def rebuild_manoeuvre(case) -> Manoeuvre | None:
     """The manoeuvre of a documented case, rebuilt for its stored car and checked field by field against
-    provenance.json and thresholds.json; None for a case that is not a documented manoeuvre."""
+    provenance.json and thresholds.json; None for a case that is not a documented manoeuvre (unless its
+    import mapping declares one, declared_manoeuvre)."""
     if not is_documented(case):
-        return None
+        prov_path = Path(case.directory) / "provenance.json"
+        if not prov_path.is_file():
+            return None
+        prov = read_provenance(case)
+        return None if is_generated(prov) else declared_manoeuvre(case, prov, prov_path)
     from harness.driver import gains_for
     from harness.reference import path_check
     prov = read_provenance(case)
     path = Path(case.directory) / "provenance.json"
-    if not is_generated(prov):   # e.g. an imported trace named after the manoeuvre: nothing stored to check
-        try:
-            return get_manoeuvre(case.name)
-        except ValueError as exc:
-            raise CrossCheckError(path, f"case {case.name}: not made by the reference generator, so the car of its "
-                                        f"manoeuvre is unknown: {exc}", column="generator") from None
+    if not is_generated(prov):   # an imported trace: its name is the user's, not a claim about its manoeuvre
+        return declared_manoeuvre(case, prov, path)
     if prov.get("case") != case.name:
         raise CrossCheckError(path, f"case {case.name}: provenance.json is that of case {prov.get('case')!r}",
                               column="case")

@@ -223,19 +223,26 @@ def test_validate_refuses_another_cars_preset(escort_case, tmp_path, capsys):
     assert rc == 2 and "dlc_080_ford_escort" in err and "key 'car'" in err
 
 
-def test_a_case_of_other_origin_named_after_a_manoeuvre_is_driven_on_it_unchecked(escort_case, tmp_path):
-    """An imported trace (provenance of `harness import`) named dlc_080: the BMW's dlc_080 manoeuvre, no
-    stored manoeuvre to compare; with a car suffix its car is unknown and it is refused."""
-    d = tmp_path / "imported" / "dlc_080"
-    d.mkdir(parents=True)
-    for f in escort_case.iterdir():
-        if f.name.startswith("dlc_080_ford_escort"):
-            shutil.copy(f, d / f.name.replace("dlc_080_ford_escort", "dlc_080"))
-    (d / "provenance.json").write_text(json.dumps({"case": "dlc_080", "generator": {"tool": "python -m harness import"}}))
-    case = read_case(d)
-    m = rebuild_manoeuvre(case)
-    assert m.name == "dlc_080" and m.car == M.DEFAULT_CAR
-    check_car(case, resolve_car("ford_escort"))   # nothing stored to hold the preset against
-    _edit_json(escort_case / "provenance.json", lambda p: p.update(generator={"tool": "elsewhere"}))
-    with pytest.raises(CrossCheckError, match="car of its manoeuvre is unknown"):
-        rebuild_manoeuvre(read_case(escort_case))
+def test_a_case_of_other_origin_is_driven_on_a_manoeuvre_only_where_its_mapping_declares_one(escort_case, tmp_path):
+    """An imported trace (provenance of `harness import`): its name is the user's (dlc_080, dlc_080_run2 or
+    anything), not a claim about its manoeuvre; it is driven on a manoeuvre only where its mapping's path
+    declares one, for the default car, unchecked; otherwise on its own trajectory (None)."""
+    for name in ("dlc_080", "dlc_080_run2", "my_run"):
+        d = tmp_path / "imported" / name
+        d.mkdir(parents=True)
+        for f in escort_case.iterdir():
+            if f.name.startswith("dlc_080_ford_escort"):
+                shutil.copy(f, d / f.name.replace("dlc_080_ford_escort", name))
+        prov = {"case": name, "generator": {"tool": "python -m harness import"}, "mapping": {"content": {}}}
+        (d / "provenance.json").write_text(json.dumps(prov))
+        case = read_case(d)
+        assert rebuild_manoeuvre(case) is None, name
+        check_car(case, resolve_car("ford_escort"))   # nothing stored to hold the preset against
+        prov["mapping"]["content"]["path"] = {"manoeuvre": "dlc_080"}
+        (d / "provenance.json").write_text(json.dumps(prov))
+        m = rebuild_manoeuvre(read_case(d))
+        assert m.name == "dlc_080" and m.car == M.DEFAULT_CAR, name
+        prov["mapping"]["content"]["path"] = {"manoeuvre": "no_such"}
+        (d / "provenance.json").write_text(json.dumps(prov))
+        with pytest.raises(CrossCheckError, match="its import mapping's path names manoeuvre 'no_such'"):
+            rebuild_manoeuvre(read_case(d))
