@@ -26,6 +26,23 @@ def _weights_text(w: dict) -> str:
         return "cost weights: " + json.dumps(w)
 
 
+def check_explore_folder(out_dir: str | Path) -> None:
+    """An `explore ... --out DIR` folder that report_section can read, checked before any long run:
+    FileNotFoundError / ValueError naming the folder otherwise (e.g. a manifold's output folder)."""
+    path = Path(out_dir) / "summary.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{out_dir}: no summary.json (write it with `python -m harness explore ... --out "
+                                f"{out_dir}`)")
+    try:
+        s = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable JSON summary ({exc})") from None
+    study = s.get("study") if isinstance(s, dict) else None
+    if not (isinstance(study, str) and ("Algorithm 4" in study or "Algorithm 5" in study) and "car" in s):
+        raise ValueError(f"{path}: not the summary of an `explore chicane|track` run (no PRONTO study in it): "
+                         "give the --out folder of an explore run")
+
+
 def report_section(out_dir: str | Path):
     """A validation-report section (harness.report.Section) from an `explore` output folder: the
     iteration counts and error figures of summary.json and the Fig. 6 / Fig. 7 plot."""

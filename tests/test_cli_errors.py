@@ -307,3 +307,12 @@ def test_calibrate_starts_from_the_cases_car_and_checks_its_folder_first(capsys,
     assert_one_line_error(code, err, f"--out {blocker}", "is a file, not a folder")
     code, err = run_main(capsys, "fit-tires", "--out-dir", str(blocker))
     assert_one_line_error(code, err, f"--out-dir {blocker}", "is a file, not a folder")
+
+
+def test_validate_explore_refuses_a_folder_that_is_not_an_explore_run(capsys, synthetic, tmp_path):
+    other = tmp_path / "manifold_out"
+    other.mkdir()
+    (other / "summary.json").write_text(json.dumps({"lines": ["a manifold summary"]}))
+    code, err = run_main(capsys, "validate", "--reference-dir", str(synthetic.parent), "--out", str(tmp_path / "o"),
+                         "--no-progress", "--explore", str(other))
+    assert_one_line_error(code, err, "not the summary of an `explore chicane|track` run")

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from harness.commands.common import EXIT_CODES, add_case_arguments, modes_of, output_dir, output_file
 
@@ -56,10 +55,9 @@ def announce_validation(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     out = output_dir(args.out)                 # every output place checked before the long run
     junit = output_file(args.junit_xml, "--junit-xml") if args.junit_xml else None
+    from harness.exploration_report import check_explore_folder, report_section
     for d in args.explore or []:
-        if not (Path(d) / "summary.json").is_file():
-            raise FileNotFoundError(f"{d}: no summary.json (write it with `python -m harness explore ... --out {d}`)")
-    from harness.exploration_report import report_section
+        check_explore_folder(d)
     from harness.validation import print_summary, run_validation, validation_report, write_outputs
     announce_validation(args)
     result = run_validation(args.fmu, args.cases, modes_of(args), args.step, args.car, args.reference_dir,
