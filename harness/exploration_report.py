@@ -50,8 +50,11 @@ def report_section(out_dir: str | Path):
     out_dir = Path(out_dir)
     s = json.loads((out_dir / "summary.json").read_text())
     rows, parts = [], []
+    own = bool(s.get("own_references"))   # explore chicane --cases: a user's references, not the chicane family
     if "steps" in s:   # chicane
-        title = f"Trajectory exploration: chicane, PRONTO (Algorithm 4), car {s['car']}"
+        title = (f"Trajectory exploration: your references ({esc(', '.join(e['name'] for e in s['steps']))}), PRONTO "
+                 f"(Algorithm 4), car {s['car']}" if own else
+                 f"Trajectory exploration: chicane, PRONTO (Algorithm 4), car {s['car']}")
         for e in s["steps"]:
             er = e["errors"]
             rows.append([e["name"], e["iterations"], "yes" if e["converged"] else "NO", e["full_steps"],
@@ -61,11 +64,15 @@ def report_section(out_dir: str | Path):
         parts.append(table_html(["step", "iterations", "converged", "full steps", "first-order", "cost",
                                  "max path error [m]", "max v_x error [m/s]", "max v_y error [m/s]",
                                  "RMS front load error [N]", "front load corr."], rows))
-        parts.append(f'<p class="small">Errors against each step\'s reference (the last row: the 100 % one; the paper '
-                     f'reports &lt; 0.2 m, 0.36 m/s, 0.22 m/s against Adams). Inputs {esc(", ".join(s["inputs"]))}; '
+        against = ("Errors against each step's own reference, the continuation going through them in the order "
+                   "given" if own else "Errors against each step's reference (the last row: the 100 % one; the paper "
+                   "reports &lt; 0.2 m, 0.36 m/s, 0.22 m/s against Adams)")
+        parts.append(f'<p class="small">{against}. Inputs {esc(", ".join(s["inputs"]))}; '
                      f'{esc(_weights_text(s["weights"]))}.</p>')
         png = out_dir / "fig6_chicane.png"
-        caption = ("Fig. 6 of the paper, the chicane: the LT-CAR trajectory PRONTO finds for the full-speed reference "
+        caption = ("The LT-CAR trajectory PRONTO finds for the last reference (path, path error, speeds, inputs and "
+                   "axle loads; grey: the earlier steps of the continuation)" if own else
+                   "Fig. 6 of the paper, the chicane: the LT-CAR trajectory PRONTO finds for the full-speed reference "
                    "(path, path error, speeds, inputs and axle loads; grey: the earlier steps of the continuation in speed)")
     else:              # track
         title = f"Trajectory exploration: circuit at constant speed, PRONTO (Algorithm 5), car {s['car']}"
@@ -319,7 +326,7 @@ def plot_chicane(path: Path, model, steps) -> None:
     ax[2, 1].legend(fontsize=7)
     for a in ax.flat[1:]:
         a.set_xlabel("t [s]")
-    fig.suptitle(f"Chicane, {c.name}: LT-CAR optimum (PRONTO) vs reference (grey: earlier continuation steps)")
+    fig.suptitle(f"{c.name}: LT-CAR optimum (PRONTO) vs reference (grey: earlier continuation steps)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

@@ -247,7 +247,8 @@ def run_chicane_study(opts: ChicaneStudy, out: Path, on_iteration: IterationCall
     R = input_weights(CHICANE_R, names, car.driven_axle)
     steps = _run_continuation(model, curves, lambda c: (CHICANE_Q, R, CHICANE_Q), opts.options, "chicane",
                               car.driven_axle, on_iteration)
-    summary = {"study": "chicane (Algorithm 4)", "car": car.name, "driven_axle": car.driven_axle,
+    summary = {"study": "chicane (Algorithm 4)", "own_references": bool(opts.cases), "car": car.name,
+               "driven_axle": car.driven_axle,
                "inputs": list(names), "fallback": opts.options.fallback,
                "weights": weights_doc(CHICANE_Q, CHICANE_R, names, car.driven_axle),
                "steps": [], "all_converged": all(s.result.converged for s in steps) and len(steps) == len(curves)}

@@ -159,3 +159,18 @@ def test_report_tables_list_every_variant_run():
     html = "".join(_track_parts({"variants": ["lt_car", "lt2_car"], "lt_car": [step], "lt2_car": [step],
                                  "half_width_m": 0.9}))
     assert "Iterations, lt2_car" in html and html.count(">lt2_car<") == 1   # its track-limits row
+
+
+def test_report_of_your_own_references_does_not_claim_the_chicane(tmp_path):
+    import shutil
+    from pathlib import Path
+
+    from harness.exploration_report import report_section
+    case = tmp_path / "my_sine"
+    shutil.copytree(Path(__file__).resolve().parent / "fixtures" / "synthetic_sine", case)
+    for f in case.iterdir():
+        if f.name.startswith("synthetic_sine"):
+            f.rename(case / f.name.replace("synthetic_sine", "my_sine"))
+    assert main(["explore", "chicane", "--cases", str(case), "--out", str(tmp_path / "out")]) == 0
+    html = str(report_section(tmp_path / "out").__dict__)
+    assert "your references (my_sine)" in html and "Fig. 6 of the paper" not in html and "100 %" not in html
