@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 from harness.commands.common import EXIT_CODES, add_case_arguments, modes_of, output_dir, output_file
 from harness.commands.explore import IterationCounter, human_summary
@@ -113,7 +114,16 @@ def run(args: argparse.Namespace) -> int:
              ("circuit exploration",
               "PRONTO at constant speeds on the study circuit, LT-CAR then the bicycle model (iterations counted)",
               lambda: exploration("track"))]
+    from harness.crosscheck import default_reference_dir
+    refs = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
+    missing = [p for p in (50, 60, 70, 80, 90, 100) if not (refs / f"chicane_{p:03d}").is_dir()]
     for name, what, make in parts:
+        if name == "chicane exploration" and missing:   # a user's own reference folder: not a failure
+            note = (f"skipped: the reference folder {refs} has no chicane_{missing[0]:03d} (the chicane study's "
+                    f"desired curves are chicane_050 ... chicane_100; `explore chicane --cases` takes your own)")
+            print(f"{name}: {note}")
+            report.add_section(f"{name}: skipped", f"<p>{esc(note)}</p>")
+            continue
         _announce(name, what, timings.expect(name))
         t0 = time.perf_counter()
         try:
