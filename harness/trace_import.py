@@ -838,6 +838,10 @@ def import_trace(trace: str | Path, mapping: str | Path | TraceMapping, out: str
         raise TraceImportError(out, "exists already; pass --force to replace it")
     if out.exists() and not out.is_dir():
         raise TraceImportError(out, "exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / f"{name}_ref.csv").is_file():
+        # --force replaces a case folder; a folder of something else is not deleted on its word
+        raise TraceImportError(out, f"is not a case folder (no {name}_ref.csv in it), so --force does not replace "
+                                    "it: give a new folder or an existing case's")
     if thresholds is not None:
         if not Path(thresholds).is_file():
             raise TraceImportError(thresholds, "thresholds file not found")

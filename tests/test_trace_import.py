@@ -333,8 +333,13 @@ def test_existing_case_is_kept_unless_forced(tmp_path, case, car):
     with pytest.raises(trace_import.TraceImportError, match="exists already"):
         trace_import.import_trace(trace, mapping, out)
     assert (out / "keep.txt").read_text() == "old"
+    # --force replaces a case folder, not a folder of something else
+    with pytest.raises(trace_import.TraceImportError, match="is not a case folder"):
+        trace_import.import_trace(trace, mapping, out, force=True)
+    assert (out / "keep.txt").read_text() == "old"
+    (out / "dlc_080_ref.csv").write_text("an older import")
     trace_import.import_trace(trace, mapping, out, force=True)
-    assert not (out / "keep.txt").exists() and (out / "dlc_080_ref.csv").is_file()
+    assert not (out / "keep.txt").exists() and (out / "dlc_080_ref.csv").read_text() != "an older import"
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []   # no temporary left
 
 

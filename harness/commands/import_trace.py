@@ -12,7 +12,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("trace", metavar="TRACE.csv", help="the trace (CSV with a header row)")
     p.add_argument("--mapping", required=True, metavar="MAP.json", help="mapping file (docs/trace-import.md)")
     p.add_argument("--out", required=True, metavar="CASE_DIR", help="case folder to write; its name is the case name")
-    p.add_argument("--force", action="store_true", help="replace CASE_DIR if it exists")
+    p.add_argument("--force", action="store_true", help="replace CASE_DIR if it is an existing case folder (an "
+                   "earlier import; a folder of anything else is never deleted)")
     p.add_argument("--thresholds", default=None, metavar="FILE",
                    help="thresholds.json to copy into the case (checked first)")
     p.set_defaults(func=run)
