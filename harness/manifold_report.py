@@ -200,7 +200,8 @@ def check_claims(slices: Sequence[Slice], sensitivity: Sequence[Slice] = (),
         dets = [float(np.min(s.outputs["det_extended_mass_matrix"])) for s in allsl if s.spec.variant != "bicycle"]
         claims.append(Claim(
             "extended_mass_matrix_invertible",
-            "Corollary 2.6: for the Appendix A parameters the extended mass matrix is invertible",
+            "Corollary 2.6: for these cars' parameters the extended mass matrix is invertible (the paper: for "
+            "the Appendix A parameters)",
             f"smallest det along all traced curves: {min(dets):.4g} (> 0)", min(dets) > 0))
 
     # 9. loss-function form (docs/paper-errata.md E10)

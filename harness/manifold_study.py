@@ -124,6 +124,10 @@ def check_model_settings(study: ManifoldStudy, cars: Sequence[CarPreset]) -> Non
                              f"{LOSS_FORMS.get(int(form), '...')} or remove it from the car file")
 
 
+def _fold_text(a_lat: float | None) -> str:
+    return "no fold" if a_lat is None else f"{a_lat:.4f} m/s^2"
+
+
 def run_manifold_study(study: ManifoldStudy, executor: SliceExecutor | None = None,
                        progress: bool = True) -> ManifoldResults:
     """Checks every car's parameters through the FMU, then traces all slices through the executor."""
@@ -161,7 +165,7 @@ def run_manifold_study(study: ManifoldStudy, executor: SliceExecutor | None = No
         for s in by_group["sweeps"]:
             k = understeer_gradient(s)
             lines.append(f"  {s.spec.car} {s.spec.labels['sweep']} = {s.spec.labels['sweep_value']:g}, "
-                         f"v = {s.spec.v:g}: fold a_lat = {s.fold_a_lat}, K_us(0) = {k['k_us_0']:+.5f}, "
+                         f"v = {s.spec.v:g}: fold a_lat = {_fold_text(s.fold_a_lat)}, K_us(0) = {k['k_us_0']:+.5f}, "
                          f"unstable points: {int((s.max_real_eig > 1e-9).sum())}")
     return ManifoldResults(cars=cars, main=by_group["main"], lt2=by_group["lt2"],
                            sensitivity=by_group["sensitivity"], sweeps=by_group["sweeps"],

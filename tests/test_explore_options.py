@@ -174,3 +174,13 @@ def test_report_of_your_own_references_does_not_claim_the_chicane(tmp_path):
     assert main(["explore", "chicane", "--cases", str(case), "--out", str(tmp_path / "out")]) == 0
     html = str(report_section(tmp_path / "out").__dict__)
     assert "your references (my_sine)" in html and "Fig. 6 of the paper" not in html and "100 %" not in html
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["explore", "track", "--percents", "55"], "--percents applies to explore chicane, not to explore track"),
+    (["explore", "chicane", "--speeds", "10:12:1"], "--speeds applies to explore track, not to explore chicane"),
+    (["explore", "chicane", "--dt", "0.02"], "--dt applies to explore track"),
+])
+def test_an_option_of_the_other_study_is_refused_not_ignored(tmp_path, capsys, argv, words):
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert words in capsys.readouterr().err

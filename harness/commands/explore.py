@@ -23,8 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                "its thresholds.json, required if it names none; track: sports)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     p.add_argument("--fmu", default=None, help=FMU_HELP)
-    p.add_argument("--speeds", default="20:25:1", help="track: first:last:step speeds [m/s] (default 20:25:1)")
-    p.add_argument("--dt", type=float, default=0.05, help="track: time step of the grid [s], at most 0.5 (default 0.05)")
+    p.add_argument("--speeds", default=SPEEDS_DEFAULT, help="track: first:last:step speeds [m/s] (default 20:25:1)")
+    p.add_argument("--dt", type=float, default=DT_DEFAULT, help="track: time step of the grid [s], at most 0.5 (default 0.05)")
     p.add_argument("--track", choices=("study", "handling"), default="study",
                    help="track: the study circuit (last corner beyond the tire limit at 25 m/s) or the "
                         "handling track of the reference cases as it is (default study)")
@@ -50,10 +50,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     closure.add_argument("--open", dest="closed", action="store_const", const=False,
                          help="track: the centreline is an open stretch, driven once from end to end "
                               "(default: decided from the data)")
-    p.add_argument("--half-width", type=float, default=0.9, metavar="M",
+    p.add_argument("--half-width", type=float, default=HALF_WIDTH_DEFAULT, metavar="M",
                    help="track: the car's half width [m] for the track limits: the car is outside when its rear "
                         "contact point comes closer than this to an edge (default 0.9)")
-    p.add_argument("--variants", default="lt_car,bicycle", help="track: model variants (default lt_car,bicycle)")
+    p.add_argument("--variants", default=VARIANTS_DEFAULT, help="track: model variants (default lt_car,bicycle)")
     p.add_argument("--percents", default=PERCENTS_DEFAULT,
                    help="chicane: continuation steps, %% of a_max (default 50,60,70,80,90,100)")
     p.add_argument("--references", default=None, help="chicane: folder of the reference cases (default the "
@@ -125,7 +125,7 @@ def human_summary(summary: dict) -> list[str]:
         for e in steps or []:
             text = (f"  {prefix}{e['name']}: {e['iterations']} iterations, "
                     f"{'converged' if e['converged'] else 'not converged (' + str(e.get('status')) + ')'}, "
-                    f"cost {e['final_cost']:.4g}, {e['seconds']:.0f} s")
+                    f"cost {e['final_cost']:.4g}, {e['seconds']:.1f} s")
             fig = e.get("figures") or {}
             if "max_path_error_m" in fig:
                 text += f", max path error {fig['max_path_error_m']:.3g} m, min speed {fig['min_speed_m_s']:.3g} m/s"
@@ -197,6 +197,7 @@ def _smoothing(text: str) -> float | str:
 LAST_RADIUS_MAX = 300.0   # m: the study circuit closes with positive straights up to this last radius (500: not)
 VARIANTS = ("lt_car", "lt2_car", "bicycle")   # the FMU's model variants
 PERCENTS_DEFAULT = "50,60,70,80,90,100"
+SPEEDS_DEFAULT, DT_DEFAULT, HALF_WIDTH_DEFAULT, VARIANTS_DEFAULT = "20:25:1", 0.05, 0.9, "lt_car,bicycle"
 # s: the grid step at most. The tires' and the yaw's time constants are a few tenths of a second: the step
 # that still works depends on the track and the speed (0.2 s converges on the study circuit at 20 m/s; on the
 # S-curve oval of tests/test_explore_options.py at 10 m/s the projection of the initial curve leaves the
@@ -228,6 +229,18 @@ def check_options(args: argparse.Namespace) -> dict:
     parsed: dict = {}
     if args.study != "chicane" and args.cases:
         raise ValueError("--cases applies to the chicane study (Algorithm 4) only")
+    # options of the other study, given (not at their defaults), would be ignored: refused instead
+    chicane_only = {"--percents": args.percents != PERCENTS_DEFAULT, "--references": args.references is not None}
+    track_only = {"--speeds": args.speeds != SPEEDS_DEFAULT, "--dt": args.dt != DT_DEFAULT, "--track": args.track != "study",
+                  "--last-radius": args.last_radius is not None, "--start-station": args.start_station is not None,
+                  "--centerline": args.centerline is not None, "--axes": args.axes != "x_east_y_north",
+                  "--smoothing": args.smoothing != "auto", "--closed/--open": args.closed is not None,
+                  "--half-width": args.half_width != HALF_WIDTH_DEFAULT,
+                  "--variants": args.variants != VARIANTS_DEFAULT}
+    foreign = [o for o, given in (chicane_only if args.study == "track" else track_only).items() if given]
+    if foreign:
+        raise ValueError(f"{foreign[0]} applies to explore {'chicane' if args.study == 'track' else 'track'}, not "
+                         f"to explore {args.study}")
     if args.study == "chicane":
         parsed["percents"] = _percents(args.percents)
         from harness.crosscheck import default_reference_dir

@@ -65,6 +65,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     out_path = output_file(args.out, "--out") if args.out else None   # checked before anything runs
     n_steps = args.stop / args.step
+    if args.step > args.stop:
+        raise ValueError(f"--step {args.step:g} s is longer than --stop {args.stop:g} s: give a step of at most the "
+                         "simulated time")
     if n_steps > MAX_STEPS:
         raise ValueError(f"--stop {args.stop:g} s at --step {args.step:g} s is {n_steps:.3g} communication steps; "
                          f"at most {MAX_STEPS:,} are allowed (raise --step or lower --stop)")
