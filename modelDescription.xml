@@ -108,8 +108,8 @@
     <!-- 12 --><ScalarVariable name="der(psi_dot)" valueReference="11" causality="local" variability="continuous" initial="calculated" description="Time derivative of psi_dot">
       <Real unit="rad/s2" derivative="6"/>
     </ScalarVariable>
-    <!-- 13 --><ScalarVariable name="delta" valueReference="12" causality="input" variability="continuous" description="Front wheel steering angle, positive steers right">
-      <Real unit="rad" displayUnit="deg" start="0"/>
+    <!-- 13 --><ScalarVariable name="delta" valueReference="12" causality="input" variability="continuous" description="Front wheel steering angle, positive steers right, |delta| &lt;= pi/2">
+      <Real unit="rad" displayUnit="deg" min="-1.5707963267948966" max="1.5707963267948966" start="0"/>
     </ScalarVariable>
     <!-- 14 --><ScalarVariable name="kappa_front" valueReference="13" causality="input" variability="continuous" description="Longitudinal slip of the front tire (&gt;0 traction, &lt;0 braking)">
       <Real unit="1" min="-1" max="1" start="0"/>

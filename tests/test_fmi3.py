@@ -463,6 +463,10 @@ def test_refused_calls_log_and_reset_recovers(make3, md3, unzipped):
     fresh()
     expect_error(log, f.setInt64, [variant], [7], fragments=["variant", "outside its range"])
     fresh()
+    # the steering angle has a physical range (a full turn more is not the same angle)
+    expect_error(log, f.setFloat64, vrs(md3, ["delta"]), [0.02 + 6.283185307179586],
+                 fragments=["fmi3SetFloat64", "delta", "outside its range [-1.5708, 1.5708]"])
+    fresh()
     expect_error(log, f.getInt64, [vx], fragments=["not of type Integer/Enumeration"])
     fresh()
     # nValues must match

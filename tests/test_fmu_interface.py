@@ -14,6 +14,7 @@ judged by its small values.
 from __future__ import annotations
 
 import csv
+import math
 import os
 import subprocess
 import sys
@@ -530,6 +531,8 @@ def _healthy_after_reset(inst):
     ("delta", float("nan"), ["delta", "not a finite number"]),
     ("kappa_rear", float("inf"), ["kappa_rear", "not a finite number"]),
     ("kappa_front", 1.5, ["kappa_front", "outside its range"]),
+    ("delta", 0.02 + 2 * math.pi, ["delta", "outside its range [-1.5708, 1.5708]"]),
+    ("delta", 1e300, ["delta", "outside its range"]),
     ("m", -1.0, ["parameter m", "mass must be positive"]),
     ("m", float("nan"), ["variable m", "not a finite number"]),
     ("I_zz", 0.0, ["parameter I_zz", "invalid"]),
