@@ -13,6 +13,13 @@
 #include "fmi2Functions.h"
 #include "instance.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 _Static_assert(sizeof(fmi2ValueReference) == sizeof(unsigned), "value references are unsigned int");
 _Static_assert(sizeof(fmi2Integer) == sizeof(int), "fmi2Integer is int");
 _Static_assert((int)fmi2OK == STATUS_OK && (int)fmi2Warning == STATUS_WARNING && (int)fmi2Discard == STATUS_DISCARD &&
@@ -375,3 +382,7 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     STATUS_QUERY("fmi2GetStringStatus");
     return S(instance_fail(C, "fmi2GetStringStatus", "no string status is available"));
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

@@ -28,6 +28,13 @@
 #include "fmi3_variables.h"
 #include "instance.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 _Static_assert(FMI3_N_STATES == N_STATES, "FMI 3.0 and FMI 2.0 descriptions must have the same states");
 _Static_assert(sizeof(fmi3ValueReference) == sizeof(unsigned), "value references are unsigned int");
 _Static_assert(sizeof(fmi3Float64) == sizeof(double), "fmi3Float64 is double");
@@ -723,3 +730,7 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
     (void)clockReference; (void)activationTime;
     return S(instance_fail(c, fn, "this FMU supports Model Exchange and Co-Simulation only (no Scheduled Execution)"));
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

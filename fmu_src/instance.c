@@ -8,6 +8,13 @@
 #include "instance.h"
 #include "ltcar_variables.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 /* ------------------------------------------------------------------ logging */
 
 void instance_log(Instance *c, Status status, LogCategory category, const char *fmt, ...)
@@ -1313,3 +1320,7 @@ Status instance_do_step(Instance *c, const char *fn, double current_communicatio
     c->values_valid = 0;
     return STATUS_OK;
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

@@ -3,6 +3,13 @@
 #include <math.h>
 #include "ltcar_integrator.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 #define N INTEGRATOR_N
 
 static const double C2 = 1.0 / 5, C3 = 3.0 / 10, C4 = 4.0 / 5, C5 = 8.0 / 9;
@@ -87,3 +94,7 @@ IntegratorResult dopri5_advance(OdeRightHandSide f, void *ctx, double t0, double
     mem->h = h;
     return INTEGRATOR_OK;
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

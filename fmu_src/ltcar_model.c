@@ -6,6 +6,13 @@
 #include <stdio.h>
 #include "ltcar_model.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 static int positive_finite(double x) { return isfinite(x) && x > 0.0; }
 
 int ltcar_check_parameters(const CarParameters *p, char *msg, size_t msglen)
@@ -176,3 +183,7 @@ void ltcar_parameters_vector(const CarParameters *p, CarParametersV *pv)
     pv->loss_form = p->loss_form;
     pv->derivatives_only = p->derivatives_only;
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

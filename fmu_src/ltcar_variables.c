@@ -3,6 +3,13 @@
 
 #include "ltcar_variables.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 const ValueReference LTCAR_INPUT_VRS[LTCAR_NU] = {VR_delta, VR_kappa_front, VR_kappa_rear};
 
 void ltcar_parameters(const double real[N_REAL_VARIABLES], const int integer[N_INTEGER_VARIABLES],
@@ -131,3 +138,7 @@ void ltcar_describe_start(const double real[N_REAL_VARIABLES], char *buf, size_t
     snprintf(buf, n, "v_x = %g m/s, loads %g N front, %g N rear", real[VR_v_x], real[VR_load_front],
              real[VR_load_rear]);
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

@@ -12,6 +12,7 @@ in practice bitwise) on the braking-in-a-turn manoeuvre in Co-Simulation and Mod
 from __future__ import annotations
 
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -56,6 +57,26 @@ def fmpy_compile(path: Path) -> subprocess.CompletedProcess:
                           env=env, timeout=300)
 
 
+EXPORTED = re.compile(r"(fmi2|fmi3|ltcar_fmi)[A-Za-z0-9_]*")  # the FMI functions and the documented extensions
+
+
+def assert_exports_only_fmi_functions(fmu: Path, binary: str, workdir: Path) -> None:
+    """The rebuilt binary's dynamic symbol table holds the FMI functions (and the ltcar_fmi* extensions) only:
+    the sources hide the model's internals themselves, not the project's Makefile flags."""
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not installed")
+    so = workdir / ("exported_" + Path(binary).name)
+    with zipfile.ZipFile(fmu) as z:
+        so.write_bytes(z.read(binary))
+    out = subprocess.run([nm, "-D", "--defined-only", str(so)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    names = [line.split()[-1] for line in out.stdout.splitlines() if line.strip()]
+    assert any(n.startswith(("fmi2", "fmi3")) for n in names), names
+    internal = sorted(n for n in names if not EXPORTED.fullmatch(n))
+    assert internal == [], f"{binary} exports {len(internal)} internal symbols: {internal}"
+
+
 def stripped_copy(original: Path, dst: Path) -> Path:
     names = fc.strip_binaries(original, dst)
     assert not any(n.startswith("binaries/") for n in names)
@@ -78,6 +99,7 @@ def test_fmi2_source_fmu_rebuilt_with_fmpy_compile(fmu_path, workdir):
     out = fmpy_compile(src)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert binaries_in(src) == ["binaries/linux64/ltcar.so"]
+    assert_exports_only_fmi_functions(src, "binaries/linux64/ltcar.so", workdir)
     assert validate_fmu(str(src)) == []
     assert_same_results(fmu_path, src, "FMI 2.0 source FMU (fmpy compile)")
 
@@ -129,6 +151,7 @@ def test_fmi3_source_fmu_rebuilt_from_build_description(workdir):
         for item in zi.infolist():
             zo.writestr(item, zi.read(item))
         zo.write(so, f"binaries/x86_64-linux/{so.name}")
+    assert_exports_only_fmi_functions(rebuilt, f"binaries/x86_64-linux/{so.name}", workdir)
     assert validate_fmu(str(rebuilt)) == []
     assert_same_results(original, rebuilt, "FMI 3.0 source FMU (gcc from buildDescription.xml)")
 
@@ -141,4 +164,5 @@ def test_fmi3_source_fmu_rebuilt_with_fmpy_compile(workdir):
     out = fmpy_compile(src)
     assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
     assert binaries_in(src) == ["binaries/x86_64-linux/ltcar.so"]
+    assert_exports_only_fmi_functions(src, "binaries/x86_64-linux/ltcar.so", workdir)
     assert_same_results(original, src, "FMI 3.0 source FMU (fmpy compile)")
