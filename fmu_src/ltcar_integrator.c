@@ -45,27 +45,39 @@ IntegratorResult dopri5_advance(OdeRightHandSide f, void *ctx, double t0, double
     const double budget = 1e5 * (1.0 + (t1 - t0)) + 2.0 * (t1 - t0) / h_max;
     double attempts = 0.0;
     int last = 0;
+    /* A refused stage (an intermediate point of the step outside the model's domain, e.g. below v_min, while
+     * the solution itself may stay inside) rejects the step like a too-large error estimate: the step is
+     * shrunk and retried. Only when the steps from t underflow with the model still refusing does the call
+     * fail as INTEGRATOR_MODEL_FAILED at t (the solution leaves the domain there). */
+    int refused = 0;
     while (!last) {
-        if (++attempts > budget) return INTEGRATOR_STEP_TOO_SMALL;
+        const IntegratorResult give_up = refused ? INTEGRATOR_MODEL_FAILED : INTEGRATOR_STEP_TOO_SMALL;
+        if (++attempts > budget) return give_up;
         double h_step = h;
         if (t + h_step >= t1 || t + 1.01 * h_step >= t1) { h_step = t1 - t; last = 1; }
-        if (h_step < 1e-14 * fmax(1.0, fabs(t))) return INTEGRATOR_STEP_TOO_SMALL;
+        if (h_step < 1e-14 * fmax(1.0, fabs(t))) return give_up;
         int i;
+#define STAGE(tc, yc, k)                                          \
+        do {                                                      \
+            mem->evaluations++;                                   \
+            if (f(ctx, (tc), (yc), (k))) goto stage_refused;      \
+        } while (0)
         for (i = 0; i < N; i++) ys[i] = y[i] + h_step * A21 * k1[i];
-        if (f(ctx, t + C2 * h_step, ys, k2)) return INTEGRATOR_MODEL_FAILED;
+        STAGE(t + C2 * h_step, ys, k2);
         for (i = 0; i < N; i++) ys[i] = y[i] + h_step * (A31 * k1[i] + A32 * k2[i]);
-        if (f(ctx, t + C3 * h_step, ys, k3)) return INTEGRATOR_MODEL_FAILED;
+        STAGE(t + C3 * h_step, ys, k3);
         for (i = 0; i < N; i++) ys[i] = y[i] + h_step * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        if (f(ctx, t + C4 * h_step, ys, k4)) return INTEGRATOR_MODEL_FAILED;
+        STAGE(t + C4 * h_step, ys, k4);
         for (i = 0; i < N; i++) ys[i] = y[i] + h_step * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        if (f(ctx, t + C5 * h_step, ys, k5)) return INTEGRATOR_MODEL_FAILED;
+        STAGE(t + C5 * h_step, ys, k5);
         for (i = 0; i < N; i++)
             ys[i] = y[i] + h_step * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-        if (f(ctx, t + h_step, ys, k6)) return INTEGRATOR_MODEL_FAILED;
+        STAGE(t + h_step, ys, k6);
         for (i = 0; i < N; i++)
             y_new[i] = y[i] + h_step * (B1 * k1[i] + B3 * k3[i] + B4 * k4[i] + B5 * k5[i] + B6 * k6[i]);
-        if (f(ctx, t + h_step, y_new, k7)) return INTEGRATOR_MODEL_FAILED;
-        mem->evaluations += 6;
+        STAGE(t + h_step, y_new, k7);
+#undef STAGE
+        refused = 0;
 
         double err = 0.0;
         for (i = 0; i < N; i++) {
@@ -90,6 +102,12 @@ IntegratorResult dopri5_advance(OdeRightHandSide f, void *ctx, double t0, double
             h = h_step * (isfinite(err) ? fmax(0.2, factor) : 0.2);
             last = 0;
         }
+        continue;
+    stage_refused:
+        refused = 1;
+        mem->rejected++;
+        h = 0.2 * h_step;
+        last = 0;
     }
     mem->h = h;
     return INTEGRATOR_OK;

@@ -18,7 +18,9 @@ typedef struct {
 
 typedef enum {
     INTEGRATOR_OK = 0,
-    INTEGRATOR_MODEL_FAILED,   /* the right-hand side refused; *t_reached is the last good time */
+    INTEGRATOR_MODEL_FAILED,   /* the right-hand side refused at the start point, or at the stage points of
+                                  every step from *t_reached down to round-off (a refused stage otherwise only
+                                  rejects the step, which is retried shorter); *t_reached is the last good time */
     INTEGRATOR_STEP_TOO_SMALL  /* the error control drove the step below round-off, or the steps
                                   attempted exceeded the work limit (see dopri5_advance) */
 } IntegratorResult;

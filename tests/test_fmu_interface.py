@@ -578,6 +578,44 @@ def test_nan_continuous_state_is_refused(raw_instance):
     assert list(dx) == [20.0, 0, 0, 0, 0, 0]
 
 
+# braking from 12 m/s, then the slip ramps to traction: the speed dips to ~4.69 m/s at t ~ 2 s and recovers
+DIP_START = {"v_x": 12.0, "kappa_front": -0.03, "kappa_rear": -0.03}
+DIP_SLOPE, DIP_T = 0.015, 4.0
+
+
+def _dip_instance(raw_instance, name, **settings):
+    inst = raw_instance("cs", name=name)
+    inst.initialize(**DIP_START, **settings)
+    inst.f.setRealInputDerivatives([inst.vr["kappa_front"], inst.vr["kappa_rear"]], [1, 1], [DIP_SLOPE] * 2)
+    return inst
+
+
+def test_refused_stage_point_shrinks_the_step_instead_of_failing(raw_instance):
+    """A Runge-Kutta stage point below v_min (the accepted trajectory stays above it) is a rejected step, not a
+    failed doStep; a trajectory that does cross v_min still fails, at the crossing."""
+    fine = _dip_instance(raw_instance, "fine", cs_max_step=0.01)
+    t, h, v_x = 0.0, 0.01, []
+    while t < DIP_T - 1e-12:
+        k = DIP_START["kappa_rear"] + DIP_SLOPE * t
+        fine.set(kappa_front=k, kappa_rear=k)
+        fine.f.setRealInputDerivatives([fine.vr["kappa_front"], fine.vr["kappa_rear"]], [1, 1], [DIP_SLOPE] * 2)
+        fine.f.doStep(t, h)
+        t += h
+        v_x.append(fine.get("v_x")[0])
+    v_low, t_low = min(v_x), h * (1 + int(np.argmin(v_x)))
+    assert 4.0 < v_low < 5.0 and 1.5 < t_low < 2.5, (v_low, t_low)
+    # v_min just below the dip: one long doStep with long internal steps (their stage points undershoot)
+    coarse = _dip_instance(raw_instance, "coarse", cs_max_step=0.5, v_min=0.9999 * v_low)
+    coarse.f.doStep(0.0, DIP_T)
+    assert coarse.errors() == []
+    assert coarse.get("v_x")[0] == pytest.approx(v_x[-1], rel=1e-4)
+    # v_min just above the dip: the solution leaves the domain; the failure names it near the crossing
+    crossing = _dip_instance(raw_instance, "crossing", cs_max_step=0.5, v_min=1.001 * v_low)
+    msg = crossing.expect_error(crossing.f.doStep, 0.0, DIP_T, fragments=["fmi2DoStep", "below minimum speed"])
+    t_fail = float(msg.split("model evaluation failed at t = ")[1].split(":")[0])
+    assert t_low - 0.5 < t_fail < t_low, (t_fail, t_low)
+
+
 def test_speed_below_v_min_is_an_error_not_nan(raw_instance, fmu):
     inst = raw_instance("cs")
     inst.f.setupExperiment(startTime=0.0)
