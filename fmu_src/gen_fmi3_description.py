@@ -32,6 +32,7 @@ Usage: gen_fmi3_description.py MODEL_DESCRIPTION OUT_MODEL_DESCRIPTION OUT_BUILD
 """
 from __future__ import annotations
 
+import re
 import sys
 import xml.etree.ElementTree as ET
 from xml.sax.saxutils import quoteattr
@@ -59,7 +60,21 @@ def fail(msg: str) -> None:
     sys.exit(f"gen_fmi3_description: {msg}")
 
 
+FMI3_STATUS_WORDS = {f"fmi2{w}": f"fmi3{w}" for w in ("OK", "Warning", "Discard", "Error", "Fatal")}
+
+
+def fmi3_words(text: str) -> str:
+    """A description of the FMI 2.0 model description in FMI 3.0 terms: the status names (fmi2Error ->
+    fmi3Error ...); any other FMI 2.0 name left in a description is an error, to be reworded at its source."""
+    out = re.sub(r"\bfmi2[A-Za-z]+\b", lambda m: FMI3_STATUS_WORDS.get(m.group(0), m.group(0)), text)
+    if "fmi2" in out:
+        fail(f"description {text!r} names an FMI 2.0 function with no FMI 3.0 wording")
+    return out
+
+
 def attrs(**kv) -> str:
+    if kv.get("description") is not None:
+        kv["description"] = fmi3_words(kv["description"])
     return "".join(f" {k}={quoteattr(str(v))}" for k, v in kv.items() if v is not None)
 
 

@@ -139,6 +139,15 @@ def test_fmi3_fmu_validates(fmu3):
     assert validate_fmu(str(fmu3)) == []
 
 
+def test_description_speaks_fmi3(fmu3):
+    """The translated descriptions name FMI 3.0 statuses (fmi3Discard, fmi3Error), never an FMI 2.0 name."""
+    with zipfile.ZipFile(fmu3) as z:
+        text = z.read("modelDescription.xml").decode()
+    assert "fmi2" not in text, [line.strip() for line in text.splitlines() if "fmi2" in line]
+    assert 'name="logStatusDiscard" description="Calls that returned fmi3Discard"' in text
+    assert "evaluation fails with fmi3Error" in text
+
+
 def test_description_is_the_fmi2_one_translated(md2, md3, fmu3):
     assert md3.fmiVersion == "3.0"
     assert md3.instantiationToken == md2.guid
