@@ -66,8 +66,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     Component *w = (Component *)functions->allocateMemory(1, sizeof(Component));
     if (!w) return NULL;
     w->functions = *functions;
+    static const InstanceWords words = {"step complete", "GUID", "vr", "FMUstate", "Real", "Integer/Enumeration"};
     InstanceCallbacks cb = {functions->logger ? log_to_fmi2 : NULL, &w->functions, functions->allocateMemory,
-                            functions->freeMemory, "error (call fmi2Reset or fmi2SetFMUstate)"};
+                            functions->freeMemory, "error (call fmi2Reset or fmi2SetFMUstate)", &words};
     if (instance_init(&w->core, &cb, "fmi2Instantiate", instanceName, (int)fmuType, fmuGUID,
                       loggingOn != fmi2False) != 0) {
         functions->freeMemory(w);

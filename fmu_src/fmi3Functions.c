@@ -132,7 +132,10 @@ static fmi3Instance instantiate(const char *fn, InterfaceType type, fmi3String i
     }
     w->env = env;
     w->log = log;
-    InstanceCallbacks cb = {log_to_fmi3, w, allocate_zeroed, free, "error (call fmi3Reset or fmi3SetFMUState)"};
+    static const InstanceWords words = {"Step Mode", "instantiationToken", "valueReferences", "FMUState", "Float64",
+                                        "Int64"};
+    InstanceCallbacks cb = {log_to_fmi3, w, allocate_zeroed, free, "error (call fmi3Reset or fmi3SetFMUState)",
+                            &words};
     if (instance_init(&w->core, &cb, fn, instanceName, (int)type, instantiationToken, loggingOn ? 1 : 0) != 0) {
         free(w);
         return NULL;

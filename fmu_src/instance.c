@@ -38,6 +38,13 @@ Status instance_fail(Instance *c, const char *fn, const char *detail)
     return STATUS_ERROR;
 }
 
+static const InstanceWords FMI2_WORDS = {"step complete", "GUID", "vr", "FMUstate", "Real", "Integer/Enumeration"};
+
+static const InstanceWords *words_of(const InstanceCallbacks *cb)
+{
+    return cb->words ? cb->words : &FMI2_WORDS;
+}
+
 const char *instance_mode_name(const Instance *c, Mode m)
 {
     switch (m) {
@@ -45,7 +52,7 @@ const char *instance_mode_name(const Instance *c, Mode m)
     case MODE_INITIALIZATION: return "initialization mode";
     case MODE_EVENT: return "event mode";
     case MODE_CONTINUOUS_TIME: return "continuous-time mode";
-    case MODE_STEP_COMPLETE: return "step complete";
+    case MODE_STEP_COMPLETE: return words_of(&c->cb)->step_mode;
     case MODE_STEP_FAILED: return "step failed";
     case MODE_TERMINATED: return "terminated";
     case MODE_ERROR: return c->cb.error_mode_name ? c->cb.error_mode_name : "error";
@@ -83,7 +90,19 @@ double instance_time(const Instance *c) { return c->s.time; }
 #define CHECK(c, fn, modes, interface) \
     do { if (!instance_allowed((c), (fn), (modes), (interface))) return STATUS_ERROR; } while (0)
 #define CHECK_NOT_NULL(c, fn, p) \
-    do { if (!(p)) return instance_fail((c), (fn), "argument " #p " must not be NULL"); } while (0)
+    do { if (!(p)) return null_argument((c), (fn), #p); } while (0)
+
+/* "argument <name> must not be NULL", the core's names of the FMI arguments in the front end's words */
+static Status null_argument(Instance *c, const char *fn, const char *name)
+{
+    char detail[160];
+    const InstanceWords *w = words_of(&c->cb);
+    if (strcmp(name, "vr") == 0) name = w->value_references;
+    else if (strcmp(name, "state") == 0) name = w->fmu_state;
+    else if (strcmp(name, "buffer") == 0) name = "serializedState";
+    snprintf(detail, sizeof detail, "argument %s must not be NULL", name);
+    return instance_fail(c, fn, detail);
+}
 
 /* ------------------------------------------------------------- model */
 
@@ -180,8 +199,12 @@ int instance_init(Instance *c, const InstanceCallbacks *cb, const char *fn, cons
     if (!name || !name[0]) problem = "instanceName must be a non-empty string";
     else if (type != INTERFACE_MODEL_EXCHANGE && type != INTERFACE_CO_SIMULATION)
         problem = "the interface type (fmuType) must be Model Exchange or Co-Simulation";
-    else if (!token || strcmp(token, MODEL_GUID) != 0)
-        problem = "the GUID does not match this FMU's modelDescription.xml (" MODEL_GUID ")";
+    char token_problem[200];
+    if (!problem && (!token || strcmp(token, MODEL_GUID) != 0)) {
+        snprintf(token_problem, sizeof token_problem, "the %s does not match this FMU's modelDescription.xml (%s)",
+                 words_of(cb)->token, MODEL_GUID);
+        problem = token_problem;
+    }
     if (problem) {
         char msg[300];
         snprintf(msg, sizeof msg, "%s: %s", fn, problem);
@@ -300,7 +323,7 @@ static Status check_vr(Instance *c, const char *fn, unsigned vr, int want_intege
     }
     if (want_integer != is_int) {
         snprintf(detail, sizeof detail, "value reference %u (%s) is not of type %s", vr, VARIABLE_INFO[vr].name,
-                 want_integer ? "Integer/Enumeration" : "Real");
+                 want_integer ? words_of(&c->cb)->integer_type : words_of(&c->cb)->real_type);
         return instance_fail(c, fn, detail);
     }
     return STATUS_OK;

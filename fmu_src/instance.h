@@ -58,12 +58,23 @@ typedef enum {
 typedef void (*InstanceLogger)(void *env, const char *instance_name, Status status, const char *category,
                                const char *message);
 
+/* The words of the front end's FMI version that the core's messages use (NULL in InstanceCallbacks: FMI 2.0). */
+typedef struct {
+    const char *step_mode;        /* the Co-Simulation mode between steps: "step complete", "Step Mode" */
+    const char *token;            /* the instantiation argument checked against the GUID: "GUID", "instantiationToken" */
+    const char *value_references; /* the value-reference array argument: "vr", "valueReferences" */
+    const char *fmu_state;        /* the FMU state argument: "FMUstate", "FMUState" */
+    const char *real_type;        /* the type of the real variables: "Real", "Float64" */
+    const char *integer_type;     /* the type of the integer and enumeration variables: "Integer/Enumeration", "Int64" */
+} InstanceWords;
+
 typedef struct {
     InstanceLogger log;              /* may be NULL: nothing is logged */
     void *env;                       /* first argument of log */
     void *(*allocate)(size_t n, size_t size); /* zero-filled, as calloc */
     void (*release)(void *p);
     const char *error_mode_name; /* how the front end names the error mode, with the calls that leave it */
+    const InstanceWords *words;  /* may be NULL: the FMI 2.0 words */
 } InstanceCallbacks;
 
 /* Everything that determines the continuation of a run (the FMU state). */

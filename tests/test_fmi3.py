@@ -476,7 +476,17 @@ def test_refused_calls_log_and_reset_recovers(make3, md3, unzipped):
     expect_error(log, f.setFloat64, vrs(md3, ["delta"]), [0.02 + 6.283185307179586],
                  fragments=["fmi3SetFloat64", "delta", "outside its range [-1.5708, 1.5708]"])
     fresh()
-    expect_error(log, f.getInt64, [vx], fragments=["not of type Integer/Enumeration"])
+    expect_error(log, f.getInt64, [vx], fragments=["value reference", "(v_x) is not of type Int64"])
+    fresh()
+    expect_error(log, f.getFloat64, [variant], fragments=["(variant) is not of type Float64"])
+    fresh()
+    # FMI 3.0 names: the argument valueReferences, Step Mode
+    expect_error(log, f.fmi3GetFloat64, f.component, None, 1, (ctypes.c_double * 1)(), 1,
+                 fragments=["argument valueReferences must not be NULL"])
+    fresh()
+    f.exitInitializationMode()
+    expect_error(log, f.setInt64, [variant], [2], fragments=["cannot be set in Step Mode"])
+    fresh()
     fresh()
     # nValues must match
     values = (ctypes.c_double * 2)()
@@ -516,7 +526,7 @@ def test_refused_calls_log_and_reset_recovers(make3, md3, unzipped):
     glog = Log()
     with pytest.raises(Exception, match="Failed to instantiate"):
         g.instantiate(logMessage=glog.callback)
-    assert "GUID does not match" in glog.errors()
+    assert "instantiationToken does not match" in glog.errors() and "GUID" not in glog.errors()
     g.freeLibrary()
 
 
