@@ -13,6 +13,13 @@
 #include "fmi2Functions.h"
 #include "instance.h"
 
+/* Everything defined from here on is internal to the FMU binary (hidden), whatever flags an importer rebuilds
+   the sources with; only the functions declared with FMI2_Export / FMI3_Export (default visibility) are
+   exported. The system headers stay above this line. */
+#if defined(__GNUC__)
+#pragma GCC visibility push(hidden)
+#endif
+
 _Static_assert(sizeof(fmi2ValueReference) == sizeof(unsigned), "value references are unsigned int");
 _Static_assert(sizeof(fmi2Integer) == sizeof(int), "fmi2Integer is int");
 _Static_assert((int)fmi2OK == STATUS_OK && (int)fmi2Warning == STATUS_WARNING && (int)fmi2Discard == STATUS_DISCARD &&
@@ -59,8 +66,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     Component *w = (Component *)functions->allocateMemory(1, sizeof(Component));
     if (!w) return NULL;
     w->functions = *functions;
+    static const InstanceWords words = {"step complete", "GUID", "vr", "FMUstate", "Real", "Integer/Enumeration"};
     InstanceCallbacks cb = {functions->logger ? log_to_fmi2 : NULL, &w->functions, functions->allocateMemory,
-                            functions->freeMemory, "error (call fmi2Reset or fmi2SetFMUstate)"};
+                            functions->freeMemory, "error (call fmi2Reset or fmi2SetFMUstate)", &words};
     if (instance_init(&w->core, &cb, "fmi2Instantiate", instanceName, (int)fmuType, fmuGUID,
                       loggingOn != fmi2False) != 0) {
         functions->freeMemory(w);
@@ -375,3 +383,7 @@ fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2Stri
     STATUS_QUERY("fmi2GetStringStatus");
     return S(instance_fail(C, "fmi2GetStringStatus", "no string status is available"));
 }
+
+#if defined(__GNUC__)
+#pragma GCC visibility pop
+#endif

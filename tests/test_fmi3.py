@@ -139,6 +139,15 @@ def test_fmi3_fmu_validates(fmu3):
     assert validate_fmu(str(fmu3)) == []
 
 
+def test_description_speaks_fmi3(fmu3):
+    """The translated descriptions name FMI 3.0 statuses (fmi3Discard, fmi3Error), never an FMI 2.0 name."""
+    with zipfile.ZipFile(fmu3) as z:
+        text = z.read("modelDescription.xml").decode()
+    assert "fmi2" not in text, [line.strip() for line in text.splitlines() if "fmi2" in line]
+    assert 'name="logStatusDiscard" description="Calls that returned fmi3Discard"' in text
+    assert "evaluation fails with fmi3Error" in text
+
+
 def test_description_is_the_fmi2_one_translated(md2, md3, fmu3):
     assert md3.fmiVersion == "3.0"
     assert md3.instantiationToken == md2.guid
@@ -463,7 +472,21 @@ def test_refused_calls_log_and_reset_recovers(make3, md3, unzipped):
     fresh()
     expect_error(log, f.setInt64, [variant], [7], fragments=["variant", "outside its range"])
     fresh()
-    expect_error(log, f.getInt64, [vx], fragments=["not of type Integer/Enumeration"])
+    # the steering angle has a physical range (a full turn more is not the same angle)
+    expect_error(log, f.setFloat64, vrs(md3, ["delta"]), [0.02 + 6.283185307179586],
+                 fragments=["fmi3SetFloat64", "delta", "outside its range [-1.5708, 1.5708]"])
+    fresh()
+    expect_error(log, f.getInt64, [vx], fragments=["value reference", "(v_x) is not of type Int64"])
+    fresh()
+    expect_error(log, f.getFloat64, [variant], fragments=["(variant) is not of type Float64"])
+    fresh()
+    # FMI 3.0 names: the argument valueReferences, Step Mode
+    expect_error(log, f.fmi3GetFloat64, f.component, None, 1, (ctypes.c_double * 1)(), 1,
+                 fragments=["argument valueReferences must not be NULL"])
+    fresh()
+    f.exitInitializationMode()
+    expect_error(log, f.setInt64, [variant], [2], fragments=["cannot be set in Step Mode"])
+    fresh()
     fresh()
     # nValues must match
     values = (ctypes.c_double * 2)()
@@ -503,7 +526,7 @@ def test_refused_calls_log_and_reset_recovers(make3, md3, unzipped):
     glog = Log()
     with pytest.raises(Exception, match="Failed to instantiate"):
         g.instantiate(logMessage=glog.callback)
-    assert "GUID does not match" in glog.errors()
+    assert "instantiationToken does not match" in glog.errors() and "GUID" not in glog.errors()
     g.freeLibrary()
 
 
