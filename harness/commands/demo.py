@@ -26,10 +26,14 @@ it does and about how long it takes:
 2. equilibrium manifold (Section III of the paper): slices of the saloon and sports cars at 10-40 m/s
    traced through the fold, stability, understeer, the Fig. 3/4 figures -> DIR/manifold/;
 3. chicane exploration (Section IV-C, Algorithm 4): PRONTO on the chicane references at 50-100 % of the
-   lateral limit -> DIR/explore_chicane/ (summary.json, optimal trajectories, iteration logs);
+   lateral limit -> DIR/explore_chicane/ (summary.json, optimal trajectories, iteration logs); skipped,
+   with a note, when the reference folder has no chicane family (your own cases);
 4. circuit exploration (Section IV-D, Algorithm 5): PRONTO at constant speeds 20-25 m/s on the study
    circuit, LT-CAR and the bicycle model -> DIR/explore_track/.
 
+The case options (--case, --mode, --step, --car) shape the validation part alone (--reference-dir also
+gives part 3 its references); parts 2-4 run the paper's studies with their own cars and settings
+(`manifold` and `explore` take yours).
 Everything goes into one self-contained DIR/report.html. A part that fails is replaced in the report by
 a section naming the error, the other parts still run, and the exit status is then 1 (failed thresholds
 do not change the exit status here: they are in the report, metrics.csv and the JUnit file). DIR/timings.json
