@@ -236,11 +236,8 @@ def run_chicane_study(opts: ChicaneStudy, out: Path, on_iteration: IterationCall
     writes its files into out, returns the summary."""
     root = default_reference_dir() if opts.references is None else Path(opts.references)
     cases = reference_cases(root, opts.cases) if opts.cases else chicane_cases(root, list(opts.percents))
-    car_name = opts.car or getattr(cases[-1].thresholds, "car", None)
-    if not car_name:   # the optimum's dynamics are the car's: no silent default car
-        raise ValueError(f"case {cases[-1].name} names no car (no 'car' in its thresholds.json): give --car with a "
-                         "preset name or your car's parameter file")
-    car = resolve_car(car_name)
+    from harness.validation import car_for
+    car = car_for(cases[-1], opts.car)   # --car, else the last reference's car; none named: refused
     names = controlled_inputs(car.driven_axle, opts.inputs or DEFAULT_INPUTS["chicane"])
     model = FmiModel(opts.fmu, parameters=car.parameters, inputs=names)
     curves = [reference_curve(c) for c in cases]
