@@ -51,6 +51,21 @@ def case_step(case) -> float:
     return step if step > 0 else DEFAULT_STEP
 
 
+def start_car_name(cases, car: str | None = None) -> str:
+    """The start parameters of a calibration: `car` (a preset name or car file), else the car every fitted case
+    names in its thresholds.json; ValueError listing the cases' cars when they name none or different ones
+    (no silent default car)."""
+    if car is not None:
+        return car
+    named = {c.name: c.thresholds.car for c in cases}
+    cars = set(named.values())
+    if None in cars or len(cars) != 1:
+        listing = ", ".join(f"{n}: {v or 'none'}" for n, v in named.items())
+        raise ValueError(f"the fitted cases name {'no car' if cars == {None} else 'different cars'} "
+                         f"({listing}): give the start parameters with --car")
+    return cars.pop()
+
+
 def case_data(case, step: float | None = None, start: float | None = None, stop: float | None = None) -> CaseData:
     """A reference case (harness.crosscheck.Case) as measured traces: the reference sampled on the
     communication grid (of `step`, by default the case's own StepSize, case_step), its inputs there, its

@@ -102,7 +102,7 @@ def _executor_choice(args: argparse.Namespace, n_cases: int) -> tuple[str | None
 
 
 def run(args: argparse.Namespace) -> int:
-    from harness.calibration import build_problem, calibrate, case_data, parse_bounds
+    from harness.calibration import build_problem, calibrate, case_data, parse_bounds, start_car_name
     from harness.calibration.outputs import print_table, write_outputs
     from harness.calibration.sweep import make_executor
     from harness.crosscheck import load_cases
@@ -119,14 +119,7 @@ def run(args: argparse.Namespace) -> int:
     if args.window and not stop > start:
         raise ValueError(f"--window {start:g} {stop:g}: STOP must exceed START")
     fitted = load_cases(args.cases, args.reference_dir)
-    if args.car is None:   # the start car: the one the fitted cases name (no silent default car)
-        named = {c.name: c.thresholds.car for c in fitted}
-        cars = set(named.values())
-        if None in cars or len(cars) != 1:
-            listing = ", ".join(f"{n}: {v or 'none'}" for n, v in named.items())
-            raise ValueError(f"the fitted cases name {'no car' if cars == {None} else 'different cars'} "
-                             f"({listing}): give the start parameters with --car")
-        args.car = cars.pop()
+    args.car = start_car_name(fitted, args.car)   # --car, else the fitted cases' own car
     car = resolve_car(args.car)
     signals = args.signals or list(DEFAULT_SIGNALS) + (["path_error"] if args.loop == "closed" else [])
     closed = None
