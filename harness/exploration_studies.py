@@ -92,13 +92,16 @@ def input_weights(weights: dict[str, float], names, driven_axle: str) -> np.ndar
 
 
 
+CHICANE_PERCENTS = (50, 60, 70, 80, 90, 100)   # the chicane family of the reference cases
+
+
 @dataclass
 class ChicaneStudy:
     """Options of the chicane study (Algorithm 4)."""
 
     car: str | None = None                      # default: the last reference's car (its thresholds.json)
     fmu: str | None = None
-    percents: Sequence[int] = (50, 60, 70, 80, 90, 100)
+    percents: Sequence[int] = CHICANE_PERCENTS
     references: str | Path | None = None        # default: the reference folder
     cases: Sequence[str] | None = None          # a user's own references (folders or names under references),
                                                 # mildest first, instead of the chicane family's percents
@@ -209,11 +212,20 @@ def weights_doc(Q, R, names, driven_axle):
 
 # ---------------------------------------------------------------------------------- chicane
 
+def chicane_case_dir(root: Path, percent: int) -> Path:
+    return Path(root) / f"chicane_{percent:03d}"
+
+
+def missing_chicane_percents(root: Path, percents=CHICANE_PERCENTS) -> list[int]:
+    """The percents whose chicane reference trace root does not hold."""
+    return [p for p in percents if not (chicane_case_dir(root, p) / f"chicane_{p:03d}_ref.csv").is_file()]
+
+
 def chicane_cases(root: Path, percents):
     cases = []
     for p in percents:
-        d = root / f"chicane_{p:03d}"
-        if not (d / f"chicane_{p:03d}_ref.csv").is_file():
+        d = chicane_case_dir(root, p)
+        if missing_chicane_percents(root, [p]):
             raise FileNotFoundError(f"{d}: chicane reference trace missing (the chicane study needs "
                                     f"reference_data/chicane_050 ... chicane_100)")
         cases.append(read_case(d))

@@ -61,7 +61,13 @@ def run(args: argparse.Namespace) -> int:
     from harness.crosscheck import list_cases
     from harness.estimates import Timings
     from harness.exploration_report import report_section as exploration_section
-    from harness.exploration_studies import ChicaneStudy, TrackStudy, run_chicane_study, run_track_study
+    from harness.exploration_studies import (
+        ChicaneStudy,
+        TrackStudy,
+        missing_chicane_percents,
+        run_chicane_study,
+        run_track_study,
+    )
     from harness.manifold_report import report_section as manifold_section
     from harness.manifold_study import ManifoldStudy, run_manifold_study, write_manifold_outputs
     from harness.report import Report, Section, esc
@@ -120,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
               lambda: exploration("track"))]
     from harness.crosscheck import default_reference_dir
     refs = default_reference_dir() if args.reference_dir is None else Path(args.reference_dir)
-    missing = [p for p in (50, 60, 70, 80, 90, 100) if not (refs / f"chicane_{p:03d}").is_dir()]
+    missing = missing_chicane_percents(refs)
     for name, what, make in parts:
         if name == "chicane exploration" and missing:   # a user's own reference folder: not a failure
             note = (f"skipped: the reference folder {refs} has no chicane_{missing[0]:03d} (the chicane study's "

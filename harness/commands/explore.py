@@ -254,10 +254,11 @@ def check_options(args: argparse.Namespace) -> dict:
             if len(set(args.cases)) != len(args.cases):
                 raise ValueError("--cases: a case appears twice")
             return parsed
-        missing = [p for p in parsed["percents"] if not (root / f"chicane_{p:03d}" / f"chicane_{p:03d}_ref.csv").is_file()]
+        from harness.exploration_studies import chicane_case_dir, missing_chicane_percents
+        missing = missing_chicane_percents(root, parsed["percents"])
         if missing:
             raise ValueError(f"--percents {args.percents!r}: no chicane reference trace for {missing[0]} % "
-                             f"({root / f'chicane_{missing[0]:03d}'}); the reference cases hold chicane_050 ... "
+                             f"({chicane_case_dir(root, missing[0])}); the reference cases hold chicane_050 ... "
                              f"chicane_100 (--references names another folder)")
         return parsed
     try:
